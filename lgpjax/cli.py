@@ -1,0 +1,70 @@
+"""The ``lgpjax`` command line.
+
+Subcommands are registered by the subsystems (each ``lgpjax/<part>/cli.py`` has a
+``register(subparsers)`` that adds its parsers and sets ``func``); this module only
+dispatches. Argument parsing imports nothing heavy, so ``lgpjax --help`` is fast;
+JAX is imported by the handlers that need it.
+
+Any :class:`lgpjax.errors.LgpjaxError` becomes one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from lgpjax import __version__
+from lgpjax.errors import LgpjaxError
+
+# Modules that contribute subcommands, in the order they appear in --help.
+COMMAND_MODULES: tuple[str, ...] = (
+    "lgpjax.symbolic.cli",
+    "lgpjax.nlp.cli",
+    "lgpjax.data.cli",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every registered subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="lgpjax",
+        description=(
+            "JAX-accelerated Dynamic Logic-Geometric Programming for human-robot collaboration: "
+            "symbolic skeleton search, batched trajectory NLPs, MoGaze-format data."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"lgpjax {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as error:
+            if error.name == name:  # subsystem not present in this build
+                continue
+            raise
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help()
+        return 0 if args.command is None else 2
+    try:
+        return int(args.func(args) or 0)
+    except LgpjaxError as error:
+        message = " ".join(str(error).split("\n"))
+        print(f"lgpjax {args.command}: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lgpjax: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

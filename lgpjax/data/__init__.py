@@ -1,0 +1,1 @@
+"""MoGaze-format data: exact loader, seeded generator, segments, scene and human model."""

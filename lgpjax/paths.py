@@ -1,0 +1,32 @@
+"""Where the project's shipped files live.
+
+``configs/`` (PDDL domains and problems, YAML configs) sits at the repository root
+next to the ``lgpjax`` package; the README installs the project in editable mode
+so it is found from the source tree.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from lgpjax.errors import ConfigError
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def configs_dir() -> Path:
+    """Return the ``configs/`` directory (override with ``LGPJAX_CONFIGS``)."""
+    path = Path(os.environ.get("LGPJAX_CONFIGS", REPO_ROOT / "configs"))
+    if not path.is_dir():
+        raise ConfigError(
+            f"configs directory not found at {path}; install the project from its source tree "
+            "with `pip install -e .` or set LGPJAX_CONFIGS"
+        )
+    return path
+
+
+def cache_dir() -> Path:
+    """Return the cache directory for generated data (``LGPJAX_CACHE``, else ``~/.cache/lgpjax``)."""
+    default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lgpjax"
+    return Path(os.environ.get("LGPJAX_CACHE", default))
