@@ -1,0 +1,25 @@
+; Set-table: 4 object(s) on the two shelves, all to the table; the robot starts at no location. Tie-shortest: length 16, 24 skeletons.
+(define (problem set_table_4)
+  (:domain set_table)
+  (:objects
+    table small_shelf big_shelf - location
+    cup_red plate_red cup_green plate_green - object
+  )
+  (:init
+    (agent-free)
+    (agent-avoid-human)
+    (on cup_red small_shelf)
+    (on plate_red big_shelf)
+    (on cup_green small_shelf)
+    (on plate_green big_shelf)
+  )
+  (:goal
+    (and
+      (on cup_red table)
+      (on plate_red table)
+      (on cup_green table)
+      (on plate_green table)
+      (agent-at table)
+    )
+  )
+)

@@ -1,0 +1,385 @@
+"""JSONL input and output of the ``lgpjax nlp solve`` contract (issue 3).
+
+Input, one JSON object a line (blank lines are skipped)::
+
+    {"id": str, "dt": 0.1, "x0": [x, y], "T": int,
+     "waypoints": [{"t": int, "center": [x, y], "radius": r}, ...],
+     "obstacles": [{"center": [x, y], "radius": r}, ...],
+     "robot_radius": 0.1,
+     "weights": {"acceleration": 20, "velocity": 0, "obstacle": 1000, "alpha": 7, "gamma": 60},
+     "margin": 0.0, "init": null or [[x, y] x T]}
+
+Required keys: ``id``, ``x0``, ``T``, ``waypoints`` (non-empty, ``t`` strictly
+increasing in ``1..T``, the last at ``t = T``: the goal manifold) and ``obstacles``
+(may be empty). The others take the defaults of :mod:`lgpjax.nlp.problem`, also
+each missing key of ``weights``. Every error (malformed JSON, a missing, unknown
+or duplicate key, a wrong type, a non-finite number, ``T < 1``, ``t`` outside
+``1..T``, a negative radius, ``init`` of the wrong shape, a duplicate id, an empty
+file) raises :class:`NLPInputError` naming the file, the line and the field.
+
+Output, one line per problem in input order, exactly the keys
+``id, status, feasible, cost, max_violation, trajectory, iterations, time_s``
+(non-finite floats are written as ``null``, so every line is standard JSON). Files
+are written atomically: a temporary file in the target directory is renamed over
+the target with :func:`os.replace`, so an error never leaves a partial file.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from lgpjax.errors import LgpjaxError
+from lgpjax.nlp.problem import NLPProblem, NLPSolution, Obstacle, Waypoint, Weights
+
+
+class NLPInputError(LgpjaxError):
+    """A problems file (JSONL) is malformed or describes an invalid NLP."""
+
+
+PROBLEM_KEYS: tuple[str, ...] = (
+    "id", "dt", "x0", "T", "waypoints", "obstacles", "robot_radius", "weights", "margin", "init",
+)
+REQUIRED_PROBLEM_KEYS: tuple[str, ...] = ("id", "x0", "T", "waypoints", "obstacles")
+WAYPOINT_KEYS: tuple[str, ...] = ("t", "center", "radius")
+OBSTACLE_KEYS: tuple[str, ...] = ("center", "radius")
+WEIGHT_KEYS: tuple[str, ...] = ("acceleration", "velocity", "obstacle", "alpha", "gamma")
+SOLUTION_KEYS: tuple[str, ...] = (
+    "id", "status", "feasible", "cost", "max_violation", "trajectory", "iterations", "time_s",
+)
+
+_DEFAULTS = NLPProblem(id="", x0=(0.0, 0.0), T=1, waypoints=(), obstacles=())
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _pairs_without_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
+
+
+class _Line:
+    """Error context of one input line: ``fail(field, message)`` raises a located NLPInputError."""
+
+    def __init__(self, path: str, number: int) -> None:
+        self.path = path
+        self.number = number
+
+    def fail(self, field: str | None, message: str) -> NoReturn:
+        where = f"{self.path}:{self.number}"
+        raise NLPInputError(f"{where}: field '{field}': {message}" if field else f"{where}: {message}")
+
+    # -- typed readers --------------------------------------------------------------------------
+
+    def number_(self, value: Any, field: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(field, f"must be a number, got {_describe(value)}")
+        try:
+            x = float(value)
+        except OverflowError:
+            x = math.inf
+        if not math.isfinite(x):
+            self.fail(field, f"must be a finite number, got {value!r}")
+        return x
+
+    def bounded(self, value: Any, field: str, *, minimum: float, strict: bool = False) -> float:
+        x = self.number_(value, field)
+        if x < minimum or (strict and x == minimum):
+            self.fail(field, f"must be {'>' if strict else '>='} {minimum:g}, got {x:g}")
+        return x
+
+    def integer(self, value: Any, field: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(field, f"must be an integer, got {_describe(value)}")
+        return int(value)
+
+    def point(self, value: Any, field: str) -> tuple[float, float]:
+        if not isinstance(value, list) or len(value) != 2:
+            self.fail(field, f"must be a list [x, y] of two numbers, got {_describe(value)}")
+        return (self.number_(value[0], f"{field}[0]"), self.number_(value[1], f"{field}[1]"))
+
+    def object_(self, value: Any, field: str, known: Sequence[str], required: Sequence[str]) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            self.fail(field, f"must be a JSON object, got {_describe(value)}")
+        for key in value:
+            if key not in known:
+                close = difflib.get_close_matches(key, known, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                name = f"{field}.{key}" if field else key
+                self.fail(name, f"unknown key{hint}; known keys: {', '.join(known)}")
+        for key in required:
+            if key not in value:
+                self.fail(f"{field}.{key}" if field else key, "missing required key")
+        return value
+
+
+def _describe(value: Any) -> str:
+    """A short description of a JSON value for messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return f"the boolean {json.dumps(value)}"
+    if isinstance(value, str):
+        text = value if len(value) <= 40 else value[:37] + "..."
+        return f"the string {json.dumps(text)}"
+    if isinstance(value, (int, float)):
+        return f"the number {value!r}"
+    if isinstance(value, list):
+        return f"a list of {len(value)} items"
+    return "an object"
+
+
+def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
+    """Validate one decoded JSON object and build the :class:`NLPProblem`."""
+    obj = line.object_(obj, "", PROBLEM_KEYS, REQUIRED_PROBLEM_KEYS)
+    problem_id = obj["id"]
+    if not isinstance(problem_id, str) or not problem_id:
+        line.fail("id", f"must be a non-empty string, got {_describe(problem_id)}")
+    T = line.integer(obj["T"], "T")
+    if T < 1:
+        line.fail("T", f"must be >= 1, got {T}")
+    x0 = line.point(obj["x0"], "x0")
+    dt = line.bounded(obj.get("dt", _DEFAULTS.dt), "dt", minimum=0.0, strict=True)
+    robot_radius = line.bounded(obj.get("robot_radius", _DEFAULTS.robot_radius), "robot_radius", minimum=0.0)
+    margin = line.number_(obj.get("margin", _DEFAULTS.margin), "margin")
+
+    raw_weights = obj.get("weights", {})
+    line.object_(raw_weights, "weights", WEIGHT_KEYS, ())
+    default_weights = Weights()
+    weight_values = {}
+    for key in WEIGHT_KEYS:
+        field = f"weights.{key}"
+        value = raw_weights.get(key, getattr(default_weights, key))
+        weight_values[key] = line.bounded(value, field, minimum=0.0, strict=key == "gamma")
+    weights = Weights(**weight_values)
+
+    raw_waypoints = obj["waypoints"]
+    if not isinstance(raw_waypoints, list) or not raw_waypoints:
+        line.fail("waypoints", f"must be a non-empty list of waypoint objects, got {_describe(raw_waypoints)}")
+    waypoints = []
+    for k, raw in enumerate(raw_waypoints):
+        field = f"waypoints[{k}]"
+        line.object_(raw, field, WAYPOINT_KEYS, WAYPOINT_KEYS)
+        t = line.integer(raw["t"], f"{field}.t")
+        if not 1 <= t <= T:
+            line.fail(f"{field}.t", f"must be in 1..T = 1..{T}, got {t}")
+        if waypoints and t <= waypoints[-1].t:
+            line.fail(f"{field}.t", f"waypoint times must increase strictly, got {t} after {waypoints[-1].t}")
+        center = line.point(raw["center"], f"{field}.center")
+        radius = line.bounded(raw["radius"], f"{field}.radius", minimum=0.0)
+        waypoints.append(Waypoint(t, center, radius))
+    if waypoints[-1].t != T:
+        line.fail(
+            f"waypoints[{len(waypoints) - 1}].t",
+            f"the last waypoint is the goal manifold and must be at t = T = {T}, got {waypoints[-1].t}",
+        )
+
+    raw_obstacles = obj["obstacles"]
+    if not isinstance(raw_obstacles, list):
+        line.fail("obstacles", f"must be a list of obstacle objects, got {_describe(raw_obstacles)}")
+    obstacles = []
+    for i, raw in enumerate(raw_obstacles):
+        field = f"obstacles[{i}]"
+        line.object_(raw, field, OBSTACLE_KEYS, OBSTACLE_KEYS)
+        center = line.point(raw["center"], f"{field}.center")
+        radius = line.bounded(raw["radius"], f"{field}.radius", minimum=0.0)
+        obstacles.append(Obstacle(center, radius))
+
+    init = None
+    raw_init = obj.get("init")
+    if raw_init is not None:
+        if not isinstance(raw_init, list) or len(raw_init) != T:
+            size = f"a list of {len(raw_init)} rows" if isinstance(raw_init, list) else _describe(raw_init)
+            line.fail("init", f"must be null or a list of T = {T} points [x, y], got {size}")
+        init = np.array([line.point(row, f"init[{t}]") for t, row in enumerate(raw_init)], dtype=float)
+
+    return NLPProblem(
+        id=problem_id,
+        x0=x0,
+        T=T,
+        waypoints=tuple(waypoints),
+        obstacles=tuple(obstacles),
+        dt=dt,
+        robot_radius=robot_radius,
+        weights=weights,
+        margin=margin,
+        init=init,
+    )
+
+
+def parse_problems(lines: Iterable[str], source: str = "<input>") -> list[NLPProblem]:
+    """Parse JSONL ``lines`` (``source`` names the file in messages) into validated problems."""
+    problems: list[NLPProblem] = []
+    first_line_of: dict[str, int] = {}
+    for number, text in enumerate(lines, start=1):
+        if not text.strip():
+            continue
+        line = _Line(source, number)
+        try:
+            obj = json.loads(text, object_pairs_hook=_pairs_without_duplicates)
+        except _DuplicateKey as error:
+            line.fail(error.key, "duplicate key in the JSON object")
+        except json.JSONDecodeError as error:
+            line.fail(None, f"malformed JSON at column {error.colno}: {error.msg}")
+        except RecursionError:
+            line.fail(None, "malformed JSON: nesting too deep")
+        problem = _parse_problem(obj, line)
+        if problem.id in first_line_of:
+            line.fail("id", f"duplicate id {problem.id!r} (first used on line {first_line_of[problem.id]})")
+        first_line_of[problem.id] = number
+        problems.append(problem)
+    if not problems:
+        raise NLPInputError(f"{source}: no problems: the file is empty (expected one JSON object a line)")
+    return problems
+
+
+def read_problems(path: str | os.PathLike[str]) -> list[NLPProblem]:
+    """Read and validate a JSONL problems file; raises :class:`NLPInputError` on any defect."""
+    source = os.fspath(path)
+    try:
+        with open(source, "rb") as handle:
+            data = handle.read()
+    except FileNotFoundError:
+        raise NLPInputError(f"{source}: no such file") from None
+    except IsADirectoryError:
+        raise NLPInputError(f"{source}: is a directory, expected a JSONL file") from None
+    except OSError as error:
+        raise NLPInputError(f"{source}: cannot read: {error.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        number = data[: error.start].count(b"\n") + 1
+        raise NLPInputError(f"{source}:{number}: not UTF-8 text ({error.reason})") from None
+    return parse_problems(text.split("\n"), source)
+
+
+# -- output --------------------------------------------------------------------------------------
+
+
+def _finite_or_none(x: float) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def solution_to_json(solution: NLPSolution) -> dict[str, Any]:
+    """The output record of one solution, with exactly :data:`SOLUTION_KEYS` in contract order."""
+    trajectory = np.asarray(solution.trajectory, dtype=float)
+    record = {
+        "id": solution.id,
+        "status": solution.status,
+        "feasible": bool(solution.feasible),
+        "cost": _finite_or_none(solution.cost),
+        "max_violation": _finite_or_none(solution.max_violation),
+        "trajectory": [[_finite_or_none(v) for v in row] for row in trajectory.reshape(-1, 2)],
+        "iterations": int(solution.iterations),
+        "time_s": _finite_or_none(solution.time_s),
+    }
+    assert tuple(record) == SOLUTION_KEYS
+    return record
+
+
+def problem_to_json(problem: NLPProblem) -> dict[str, Any]:
+    """The input record of ``problem`` with every key written out (defaults included)."""
+    w = problem.weights
+    return {
+        "id": problem.id,
+        "dt": float(problem.dt),
+        "x0": [float(problem.x0[0]), float(problem.x0[1])],
+        "T": int(problem.T),
+        "waypoints": [
+            {"t": int(wp.t), "center": [float(wp.center[0]), float(wp.center[1])], "radius": float(wp.radius)}
+            for wp in problem.waypoints
+        ],
+        "obstacles": [
+            {"center": [float(o.center[0]), float(o.center[1])], "radius": float(o.radius)}
+            for o in problem.obstacles
+        ],
+        "robot_radius": float(problem.robot_radius),
+        "weights": {key: float(getattr(w, key)) for key in WEIGHT_KEYS},
+        "margin": float(problem.margin),
+        "init": None if problem.init is None else np.asarray(problem.init, dtype=float).tolist(),
+    }
+
+
+def check_output_path(path: str | os.PathLike[str]) -> None:
+    """Fail early (before a long solve) when ``path`` cannot be written: missing directory, a directory."""
+    target = Path(path)
+    if target.is_dir():
+        raise NLPInputError(f"{target}: output path is a directory")
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir():
+        raise NLPInputError(f"{target}: output directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise NLPInputError(f"{target}: output directory {parent} is not writable")
+
+
+def write_jsonl_atomic(path: str | os.PathLike[str], records: Iterable[dict[str, Any]]) -> None:
+    """Write one compact JSON object a line to ``path`` atomically (temp file + ``os.replace``).
+
+    On any error the temporary file is removed and ``path`` is left as it was.
+    """
+    check_output_path(path)
+    target = Path(path)
+    handle = tempfile.NamedTemporaryFile(
+        "w", encoding="utf-8", dir=target.parent if str(target.parent) else ".",
+        prefix=f".{target.name}.", suffix=".tmp", delete=False,
+    )
+    try:
+        with handle:
+            for record in records:
+                handle.write(json.dumps(record, allow_nan=False, separators=(",", ":")))
+                handle.write("\n")
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(handle.name, target)
+    except BaseException:
+        try:
+            os.unlink(handle.name)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_solutions(path: str | os.PathLike[str], solutions: Sequence[NLPSolution]) -> None:
+    """Write ``solutions`` (in the given order) as the contract's JSONL, atomically."""
+    write_jsonl_atomic(path, [solution_to_json(s) for s in solutions])
+
+
+def write_problems(path: str | os.PathLike[str], problems: Sequence[NLPProblem]) -> None:
+    """Write ``problems`` as a JSONL problems file (readable by :func:`read_problems`), atomically."""
+    write_jsonl_atomic(path, [problem_to_json(p) for p in problems])
+
+
+__all__ = [
+    "NLPInputError",
+    "OBSTACLE_KEYS",
+    "PROBLEM_KEYS",
+    "REQUIRED_PROBLEM_KEYS",
+    "SOLUTION_KEYS",
+    "WAYPOINT_KEYS",
+    "WEIGHT_KEYS",
+    "check_output_path",
+    "parse_problems",
+    "problem_to_json",
+    "read_problems",
+    "solution_to_json",
+    "write_jsonl_atomic",
+    "write_problems",
+    "write_solutions",
+]

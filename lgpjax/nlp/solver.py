@@ -1,0 +1,556 @@
+"""Batched augmented-Lagrangian Gauss-Newton / Levenberg-Marquardt trajectory solver (issue 3, item 2).
+
+For one problem (``vmap`` batches them), the inner loop minimises the merit
+
+    m(x) = f(x) + sum_k mu_k/2 (h_k + lam_k/mu_k)^2 + sum_s mu_s/2 max(0, g_s + lam_s/mu_s)^2
+
+(the augmented Lagrangian up to a constant; equalities ``h``, PHR inequalities
+``g = margin - d <= 0``) by damped Newton steps ``(H + damping diag(H)) dx = -grad m``:
+
+* the temporal residuals (acceleration, velocity; linear) contribute their exact
+  ``2 J^T J`` on windows of three steps;
+* the per-step terms (obstacle potential, inequality) and per-waypoint equalities are
+  functions of one step ``x_s`` each; their 2x2 Hessian is either the Gauss-Newton
+  ``2 J^T J`` (``hessian="gauss_newton"``) or the exact Hessian projected onto the PSD
+  cone (``hessian="newton"``, default: it keeps the constraint curvature
+  ``(lam + mu h) grad^2 h`` that plain Gauss-Newton drops and converges in far fewer steps).
+
+``H`` is banded (per-step blocks couple steps at most two apart) and is solved by the
+block-tridiagonal Cholesky of :mod:`lgpjax.nlp.banded` with ``block_size`` steps per
+block. The step length is the best of ``line_search_steps`` fixed candidates
+``1, 1/2, 1/4, ...`` (evaluated at once) that passes an Armijo test; the damping is
+adapted per problem (down after a full step, up after a short or rejected one).
+
+The outer loop (KOMO-like) updates ``lam_k += mu_k h_k``, ``lam_s = max(0, lam_s +
+mu_s g_s)`` and raises each constraint's own penalty ``mu`` by ``mu_increase`` when
+its violation did not shrink to a quarter. Both loops have fixed budgets; they are
+``lax.while_loop``s at the *batch* level that stop early only when every problem is
+done, and a per-problem mask freezes finished problems (``where(done, old, new)``),
+so a batch costs the budget of its slowest member and never more.
+
+The best iterate is kept (the feasible one of lowest cost; else the least violating).
+Status: ``solved`` (feasible, converged: violation <= tol and the cost changed by less
+than ``cost_rtol`` over an outer iteration), ``infeasible`` (no feasible iterate and a
+violated constraint's penalty reached ``mu_max``: the augmented Lagrangian could not
+reduce the violation), ``max_iter`` (budget ran out otherwise).
+
+Precision: float64 by default (enabled in a scope with ``jax.enable_x64``): penalties up
+to 1e8 on 1e-3 m violations next to 1e3-weighted exponentials need it for 1e-3 m
+feasibility and 1 % cost agreement with IPOPT. ``dtype="float32"`` is safe on GPU for
+the default weights with ``mu_max`` lowered to about 1e6 (the default for float32): it
+reaches 1e-3 m feasibility with costs within about 1e-3 relative of float64 on the
+test instances (tested), but cannot resolve violations much below 1e-4 m.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from lgpjax.errors import ConfigError
+from lgpjax.nlp import banded, terms
+from lgpjax.nlp.batch import Bucket, ProblemBatch, build_batch, bucket_for, take
+from lgpjax.nlp.problem import DEFAULT_TOL, NLPProblem, NLPSolution
+
+Array = jax.Array
+
+STATUS_NAMES: tuple[str, ...] = ("solved", "infeasible", "max_iter")
+"""``BatchSolution.status`` codes: index into this tuple."""
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Static solver configuration (hashable: one compile per options x bucket).
+
+    Attributes:
+      outer_iterations: budget of augmented-Lagrangian (multiplier) updates.
+      inner_iterations: budget of damped Newton steps per outer iteration.
+      line_search_steps: number of candidate step lengths ``1, 1/2, ..., 2^{1-n}``.
+      tol: feasibility tolerance on ``max_violation`` (m).
+      dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU; see module docstring).
+      block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
+        ``step_multiple``): small on CPU, 8..16 on GPU (fewer sequential scan steps).
+      hessian: ``"newton"`` (exact per-step Hessians, PSD-projected) or ``"gauss_newton"``.
+      mu_init: initial penalty of every constraint.
+      mu_increase: factor applied to a constraint's penalty when its violation stalls.
+      mu_max: penalty cap (None: 1e8 for float64, 1e6 for float32); reaching it on a
+        violated constraint is the infeasibility verdict.
+      damping_init: initial Levenberg-Marquardt damping (relative to ``diag(H)``).
+      inner_rtol: an inner loop stops when a step lowers the merit by less than this
+        fraction (None: 1e-10 for float64, 1e-6 for float32).
+      cost_rtol: an outer loop converges (when feasible) once the cost changes by less
+        than this fraction between outer iterations.
+      step_multiple: padded horizons are multiples of this (shape buckets).
+      pad_batch: pad the batch size to a power of two (fewer distinct compiled shapes).
+    """
+
+    outer_iterations: int = 16
+    inner_iterations: int = 8
+    line_search_steps: int = 6
+    tol: float = DEFAULT_TOL
+    dtype: str = "float64"
+    block_size: int = 4
+    hessian: str = "newton"
+    mu_init: float = 1e2
+    mu_increase: float = 10.0
+    mu_max: float | None = None
+    damping_init: float = 1e-4
+    inner_rtol: float | None = None
+    cost_rtol: float = 1e-4
+    step_multiple: int = 64
+    pad_batch: bool = True
+
+    def __post_init__(self) -> None:
+        def bad(field: str, value, expected: str) -> ConfigError:
+            return ConfigError(f"SolverOptions.{field} must be {expected}, got {value!r}")
+
+        for name in ("outer_iterations", "inner_iterations", "line_search_steps", "block_size", "step_multiple"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise bad(name, value, "an integer >= 1")
+        if self.dtype not in ("float64", "float32"):
+            raise bad("dtype", self.dtype, "'float64' or 'float32'")
+        if self.hessian not in ("newton", "gauss_newton"):
+            raise bad("hessian", self.hessian, "'newton' or 'gauss_newton'")
+        if self.block_size < 2 or self.step_multiple % self.block_size:
+            raise bad("block_size", self.block_size, f">= 2 and a divisor of step_multiple={self.step_multiple}")
+        if not self.tol > 0:
+            raise bad("tol", self.tol, "> 0")
+        for name in ("mu_init", "damping_init", "cost_rtol"):
+            if not getattr(self, name) > 0:
+                raise bad(name, getattr(self, name), "> 0")
+        if not self.mu_increase > 1:
+            raise bad("mu_increase", self.mu_increase, "> 1")
+
+    @property
+    def penalty_cap(self) -> float:
+        """``mu_max`` or its dtype default."""
+        if self.mu_max is not None:
+            return float(self.mu_max)
+        return 1e8 if self.dtype == "float64" else 1e6
+
+    @property
+    def inner_tolerance(self) -> float:
+        """``inner_rtol`` or its dtype default."""
+        if self.inner_rtol is not None:
+            return float(self.inner_rtol)
+        return 1e-10 if self.dtype == "float64" else 1e-6
+
+
+class SolverState(NamedTuple):
+    """Per-problem iteration state (leading batch axis outside vmap)."""
+
+    x: Array  # [S, 2] current iterate
+    lam_eq: Array  # [K] equality multipliers
+    mu_eq: Array  # [K] equality penalties
+    lam_in: Array  # [S] inequality multipliers (>= 0)
+    mu_in: Array  # [S] inequality penalties
+    damping: Array  # [] Levenberg-Marquardt damping
+    viol_eq: Array  # [K] |h| after the previous outer iteration
+    viol_in: Array  # [S] max(0, g) after the previous outer iteration
+    cost: Array  # [] f after the previous outer iteration
+    best_x: Array  # [S, 2]
+    best_cost: Array  # []
+    best_violation: Array  # []
+    best_feasible: Array  # [] bool
+    best_lam_eq: Array  # [K] multipliers matching best_x
+    best_lam_in: Array  # [S]
+    inner_done: Array  # [] bool
+    done: Array  # [] bool (converged or declared infeasible)
+    converged: Array  # [] bool
+    iterations: Array  # [] int, Newton steps taken
+    outer: Array  # [] int, outer iterations taken
+
+
+class BatchSolution(NamedTuple):
+    """Result of :func:`solve` (leading batch axis).
+
+    Attributes:
+      x: ``[N, S, 2]`` returned ``x_1..x_S`` (padded steps meaningless).
+      cost: ``[N]`` ``f`` at ``x``.
+      max_violation: ``[N]``.
+      feasible: ``[N]`` bool, ``max_violation <= tol``.
+      status: ``[N]`` int, index into :data:`STATUS_NAMES`.
+      iterations: ``[N]`` Newton steps; outer_iterations: ``[N]``.
+      lam_eq: ``[N, K]`` equality multipliers at ``x`` (``grad f + lam_eq grad h + lam_in grad g = 0``).
+      lam_in: ``[N, S]`` inequality multipliers at ``x``.
+    """
+
+    x: Array
+    cost: Array
+    max_violation: Array
+    feasible: Array
+    status: Array
+    iterations: Array
+    outer_iterations: Array
+    lam_eq: Array
+    lam_in: Array
+
+
+# --- per-problem building blocks ---------------------------------------------------------
+
+
+def _shift(a: Array, k: int) -> Array:
+    """``out[i] = a[i + k]`` (zero past the end)."""
+    pad = jnp.zeros((k,) + a.shape[1:], a.dtype)
+    return jnp.concatenate([a[k:], pad], axis=0)
+
+
+def _psd_2x2(H: Array) -> Array:
+    """Projection of a symmetric 2x2 matrix onto the PSD cone (closed-form eigen-split, NaN-safe)."""
+    a, b, c = H[0, 0], 0.5 * (H[0, 1] + H[1, 0]), H[1, 1]
+    mean = 0.5 * (a + c)
+    radius = jnp.sqrt(0.25 * (a - c) ** 2 + b * b)
+    safe = jnp.where(radius > 0, radius, 1.0)
+    N = jnp.where(radius > 0, jnp.array([[0.5 * (a - c), b], [b, 0.5 * (c - a)]]) / safe, 0.0)
+    eye = jnp.eye(2, dtype=H.dtype)
+    return jnp.maximum(mean + radius, 0.0) * 0.5 * (eye + N) + jnp.maximum(mean - radius, 0.0) * 0.5 * (eye - N)
+
+
+def _step_residuals(xs, active, lam, mu, valid, p: ProblemBatch) -> Array:
+    """Per-step residuals ``[r_obs, sqrt(mu/2) max(0, g + lam/mu)]`` of one step (0 on padded steps)."""
+    _, _, obs_scale = terms.residual_scales(p)
+    d = terms.smooth_distance(xs, p.obs_center, p.obs_radius, active, p.robot_radius, p.gamma)
+    r_obs = terms.obstacle_residual(d, obs_scale, p.alpha)
+    g = terms.inequality_residual(d, p.margin)
+    r_in = jnp.sqrt(0.5 * mu) * jnp.maximum(0.0, g + lam / mu)
+    return jnp.where(valid, jnp.stack([r_obs, r_in]), 0.0)
+
+
+def _waypoint_residual(xk, center, radius, lam, mu, mask) -> Array:
+    """Augmented equality residual ``sqrt(mu/2) (h + lam/mu)`` (``[1]``; 0 for padded waypoints)."""
+    h = terms.waypoint_residual(xk, center, radius)
+    return jnp.where(mask, jnp.sqrt(0.5 * mu) * (h + lam / mu), 0.0)[None]
+
+
+def merit(x: Array, st: SolverState, p: ProblemBatch) -> Array:
+    """Augmented-Lagrangian merit ``m(x)`` of one problem (sum of all squared residuals)."""
+    with jax.named_scope("residuals"):
+        temporal = jnp.sum(terms.temporal_residuals(x, p) ** 2)
+        local = terms.over_steps(lambda xs, a, l, m, v: _step_residuals(xs, a, l, m, v, p))(
+            x, terms.active_obstacles(p), st.lam_in, st.mu_in, terms.step_mask(p)
+        )
+        eq = terms.over_steps(_waypoint_residual)(
+            terms.waypoint_points(x, p), p.wp_center, p.wp_radius, st.lam_eq, st.mu_eq, p.wp_mask
+        )
+    return temporal + jnp.sum(local**2) + jnp.sum(eq**2)
+
+
+def _local_derivatives(res_fn, x, hessian: str):
+    """``(value, grad [2], hess [2, 2])`` of ``sum(res_fn(x)^2)`` for a 2-vector ``x``."""
+    if hessian == "gauss_newton":
+        r = res_fn(x)
+        J = jax.jacfwd(res_fn)(x)
+        return jnp.sum(r**2), 2.0 * J.T @ r, 2.0 * J.T @ J
+    phi = lambda y: jnp.sum(res_fn(y) ** 2)  # noqa: E731
+    value, grad = jax.value_and_grad(phi)(x)
+    return value, grad, _psd_2x2(jax.hessian(phi)(x))
+
+
+def newton_system(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
+    """Bands ``(D, L1, L2)`` of the (PSD) Hessian of the merit, its gradient ``[S, 2]`` and value."""
+    valid = terms.step_mask(p)
+    acc, vel, _ = terms.residual_scales(p)
+    with jax.named_scope("jacobians"):
+        W = terms.windows(x, p.x0)
+        fn = lambda w: terms.temporal_residual(w, acc, vel)  # noqa: E731
+        r = terms.over_steps(fn)(W) * valid[:, None]  # [S, 4]
+        J = terms.over_steps(jax.jacfwd(fn))(W) * valid[:, None, None, None]  # [S, 4, 3, 2]
+        Hw = 2.0 * jnp.einsum("iras,irbt->iabst", J, J)  # [S, 3, 3, 2, 2]
+        Gw = 2.0 * jnp.einsum("iras,ir->ias", J, r)  # [S, 3, 2]
+        D = Hw[:, 2, 2] + _shift(Hw[:, 1, 1], 1) + _shift(Hw[:, 0, 0], 2)
+        L1 = Hw[:, 2, 1] + _shift(Hw[:, 1, 0], 1)
+        L2 = Hw[:, 2, 0]
+        grad = Gw[:, 2] + _shift(Gw[:, 1], 1) + _shift(Gw[:, 0], 2)
+        value = jnp.sum(r**2)
+
+        active = terms.active_obstacles(p)
+
+        def step_terms(xs, a, lam, mu, v):
+            return _local_derivatives(lambda y: _step_residuals(y, a, lam, mu, v, p), xs, hessian)
+
+        v_s, g_s, H_s = terms.over_steps(step_terms)(x, active, st.lam_in, st.mu_in, valid)
+
+        def wp_terms(xk, c, rad, lam, mu, m):
+            return _local_derivatives(lambda y: _waypoint_residual(y, c, rad, lam, mu, m), xk, hessian)
+
+        v_k, g_k, H_k = terms.over_steps(wp_terms)(
+            terms.waypoint_points(x, p), p.wp_center, p.wp_radius, st.lam_eq, st.mu_eq, p.wp_mask
+        )
+        idx = p.wp_step - 1
+        D = (D + H_s).at[idx].add(H_k)
+        grad = (grad + g_s).at[idx].add(g_k)
+        value = value + jnp.sum(v_s) + jnp.sum(v_k)
+        eye = jnp.eye(2, dtype=x.dtype)
+        D = jnp.where(valid[:, None, None], D, eye)  # frozen padded steps
+        grad = jnp.where(valid[:, None], grad, 0.0)
+    return D, L1, L2, grad, value
+
+
+def _newton_step(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> SolverState:
+    """One damped Newton step with the vectorised line search (no-op when the problem is done)."""
+    D, L1, L2, grad, m0 = newton_system(st.x, st, p, opts.hessian)
+    eye = jnp.eye(2, dtype=D.dtype)
+    diag = jnp.diagonal(D, axis1=1, axis2=2)  # [S, 2]
+    floor = 1e-9 * (jnp.max(diag) + 1.0)
+    D_damped = D + st.damping * (diag[:, :, None] * eye + floor * eye)
+    dx = -banded.solve_banded(D_damped, L1, L2, grad, opts.block_size)
+    slope = jnp.sum(grad * dx)  # < 0 for a descent direction
+
+    with jax.named_scope("line_search"):
+        alphas = 0.5 ** jnp.arange(opts.line_search_steps, dtype=st.x.dtype)
+        merits = jax.vmap(lambda a: merit(st.x + a * dx, st, p))(alphas)
+        ok = jnp.isfinite(merits) & (merits <= m0 + 1e-4 * alphas * slope) & (slope < 0)
+        pick = jnp.argmin(jnp.where(ok, merits, jnp.inf))
+        accepted = jnp.any(ok)
+        m_new = jnp.where(accepted, merits[pick], m0)
+        x_new = jnp.where(accepted, st.x + alphas[pick] * dx, st.x)
+
+    damping = jnp.where(
+        accepted, jnp.where(pick == 0, st.damping / 3.0, st.damping * 2.0), st.damping * 10.0
+    )
+    damping = jnp.clip(damping, 1e-12, 1e8)
+    small = (m0 - m_new) <= opts.inner_tolerance * jnp.abs(m0)
+    stuck = ~accepted & (st.damping >= 1e8)
+    inner_done = (accepted & small) | stuck | ~jnp.isfinite(m0)
+
+    frozen = st.done | st.inner_done
+    new = st._replace(x=x_new, damping=damping, inner_done=inner_done, iterations=st.iterations + 1)
+    return jax.tree.map(lambda old, nw: jnp.where(frozen, old, nw), st, new)
+
+
+def _outer_update(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> SolverState:
+    """Multiplier / penalty update, best-iterate bookkeeping and convergence test of one problem."""
+    valid = terms.step_mask(p)
+    h = terms.equality_residuals(st.x, p)
+    g = terms.inequality_residuals(st.x, p)
+    viol_eq = jnp.abs(h)
+    viol_in = jnp.where(valid, jnp.maximum(g, 0.0), 0.0)
+    violation = jnp.maximum(jnp.max(viol_eq, initial=0.0), jnp.max(viol_in, initial=0.0))
+    f = terms.cost(st.x, p)
+    feasible = violation <= opts.tol
+
+    lam_eq = jnp.where(p.wp_mask, st.lam_eq + st.mu_eq * h, 0.0)
+    lam_in = jnp.where(valid, jnp.maximum(0.0, st.lam_in + st.mu_in * g), 0.0)
+
+    cap = opts.penalty_cap
+    small = 0.1 * opts.tol
+    raise_eq = (viol_eq > small) & (viol_eq > 0.25 * st.viol_eq)
+    raise_in = (viol_in > small) & (viol_in > 0.25 * st.viol_in)
+    mu_eq = jnp.where(raise_eq, jnp.minimum(st.mu_eq * opts.mu_increase, cap), st.mu_eq)
+    mu_in = jnp.where(raise_in, jnp.minimum(st.mu_in * opts.mu_increase, cap), st.mu_in)
+
+    better = jnp.where(
+        feasible,
+        ~st.best_feasible | (f < st.best_cost),
+        ~st.best_feasible & (violation < st.best_violation),
+    )
+    pick = lambda new, old: jnp.where(better, new, old)  # noqa: E731
+
+    converged = feasible & (jnp.abs(f - st.cost) <= opts.cost_rtol * jnp.maximum(jnp.abs(f), 1.0))
+    at_cap = jnp.any((viol_eq > opts.tol) & (st.mu_eq >= cap)) | jnp.any((viol_in > opts.tol) & (st.mu_in >= cap))
+    previous = jnp.maximum(jnp.max(st.viol_eq, initial=0.0), jnp.max(st.viol_in, initial=0.0))
+    stalled = ~feasible & at_cap & (violation > 0.9 * previous)
+
+    new = st._replace(
+        lam_eq=lam_eq,
+        mu_eq=mu_eq,
+        lam_in=lam_in,
+        mu_in=mu_in,
+        viol_eq=viol_eq,
+        viol_in=viol_in,
+        cost=f,
+        best_x=pick(st.x, st.best_x),
+        best_cost=pick(f, st.best_cost),
+        best_violation=pick(violation, st.best_violation),
+        best_feasible=st.best_feasible | feasible,
+        best_lam_eq=pick(lam_eq, st.best_lam_eq),
+        best_lam_in=pick(lam_in, st.best_lam_in),
+        done=converged | stalled,
+        converged=converged,
+        outer=st.outer + 1,
+        damping=jnp.maximum(st.damping, 1e-6),
+    )
+    return jax.tree.map(lambda old, nw: jnp.where(st.done, old, nw), st, new)
+
+
+def _init_state(p: ProblemBatch, opts: SolverOptions) -> SolverState:
+    dtype = p.init.dtype
+    S = p.init.shape[0]
+    K = p.wp_step.shape[0]
+    return SolverState(
+        x=p.init,
+        lam_eq=jnp.zeros((K,), dtype),
+        mu_eq=jnp.full((K,), opts.mu_init, dtype),
+        lam_in=jnp.zeros((S,), dtype),
+        mu_in=jnp.full((S,), opts.mu_init, dtype),
+        damping=jnp.asarray(opts.damping_init, dtype),
+        viol_eq=jnp.full((K,), jnp.inf, dtype),
+        viol_in=jnp.full((S,), jnp.inf, dtype),
+        cost=jnp.asarray(jnp.inf, dtype),
+        best_x=p.init,
+        best_cost=jnp.asarray(jnp.inf, dtype),
+        best_violation=jnp.asarray(jnp.inf, dtype),
+        best_feasible=jnp.zeros((), bool),
+        best_lam_eq=jnp.zeros((K,), dtype),
+        best_lam_in=jnp.zeros((S,), dtype),
+        inner_done=jnp.zeros((), bool),
+        done=jnp.zeros((), bool),
+        converged=jnp.zeros((), bool),
+        iterations=jnp.zeros((), jnp.int32),
+        outer=jnp.zeros((), jnp.int32),
+    )
+
+
+# --- batch level -------------------------------------------------------------------------
+
+
+def run_iterations(batch: ProblemBatch, opts: SolverOptions) -> SolverState:
+    """The outer x inner loops over a whole (device) batch; returns the final per-problem states."""
+    state = jax.vmap(lambda p: _init_state(p, opts))(batch)
+    newton = jax.vmap(lambda s, p: _newton_step(s, p, opts))
+    outer = jax.vmap(lambda s, p: _outer_update(s, p, opts))
+
+    def inner_cond(carry):
+        j, st = carry
+        return (j < opts.inner_iterations) & jnp.any(~st.inner_done & ~st.done)
+
+    def inner_body(carry):
+        j, st = carry
+        return j + 1, newton(st, batch)
+
+    def outer_cond(carry):
+        k, st = carry
+        return (k < opts.outer_iterations) & jnp.any(~st.done)
+
+    def outer_body(carry):
+        k, st = carry
+        st = st._replace(inner_done=st.done)
+        _, st = jax.lax.while_loop(inner_cond, inner_body, (0, st))
+        return k + 1, outer(st, batch)
+
+    _, state = jax.lax.while_loop(outer_cond, outer_body, (0, state))
+    return state
+
+
+def _finish(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> BatchSolution:
+    x = st.best_x
+    f = terms.cost(x, p)
+    violation = terms.max_violation(x, p)
+    feasible = violation <= opts.tol
+    cap = opts.penalty_cap
+    at_cap = jnp.maximum(jnp.max(st.mu_eq, initial=0.0), jnp.max(st.mu_in, initial=0.0)) >= cap
+    status = jnp.where(feasible & st.converged, 0, jnp.where(~feasible & at_cap, 1, 2))
+    return BatchSolution(
+        x=x,
+        cost=f,
+        max_violation=violation,
+        feasible=feasible,
+        status=status.astype(jnp.int32),
+        iterations=st.iterations,
+        outer_iterations=st.outer,
+        lam_eq=st.best_lam_eq,
+        lam_in=st.best_lam_in,
+    )
+
+
+@partial(jax.jit, static_argnums=1)
+def _solve_jit(batch: ProblemBatch, opts: SolverOptions) -> BatchSolution:
+    state = run_iterations(batch, opts)
+    return jax.vmap(lambda s, p: _finish(s, p, opts))(state, batch)
+
+
+def to_device(batch: ProblemBatch, dtype: str = "float64") -> ProblemBatch:
+    """Host batch -> device arrays (floats in ``dtype``, ints int32, masks bool).
+
+    Call under ``jax.enable_x64(True)`` for float64 (as :func:`solve` does).
+    """
+    fdtype = jnp.float64 if dtype == "float64" else jnp.float32
+
+    def convert(a):
+        a = np.asarray(a)
+        if a.dtype == bool:
+            return jnp.asarray(a)
+        if np.issubdtype(a.dtype, np.integer):
+            return jnp.asarray(a, jnp.int32)
+        return jnp.asarray(a, fdtype)
+
+    return ProblemBatch(*(convert(a) for a in batch))
+
+
+def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions()) -> BatchSolution:
+    """Solve a padded batch in one jitted, vmapped call (compiled once per bucket, batch size and options).
+
+    Args:
+      batch: host (numpy) or device batch from :func:`lgpjax.nlp.batch.build_batch`.
+      options: static solver configuration; ``options.block_size`` must divide the padded steps.
+
+    Returns:
+      :class:`BatchSolution` of device arrays (float64 when ``options.dtype == "float64"``).
+    """
+    S = batch.init.shape[-2]
+    if S % options.block_size:
+        raise ConfigError(f"SolverOptions.block_size={options.block_size} must divide the padded steps S={S}")
+    with jax.enable_x64(options.dtype == "float64"):
+        return _solve_jit(to_device(batch, options.dtype), options)
+
+
+def solve_bucket_count() -> int:
+    """Number of compiled variants of the solver (for no-recompile checks)."""
+    return _solve_jit._cache_size()
+
+
+def _group_by_bucket(problems: Sequence[NLPProblem], step_multiple: int) -> dict[Bucket, list[int]]:
+    groups: dict[Bucket, list[int]] = {}
+    km = bucket_for(problems, step_multiple)
+    for i, p in enumerate(problems):
+        steps = bucket_for([p], step_multiple).steps
+        groups.setdefault(Bucket(steps, km.waypoints, km.obstacles), []).append(i)
+    return groups
+
+
+def solve_problems(problems: Sequence[NLPProblem], options: SolverOptions = SolverOptions()) -> list[NLPSolution]:
+    """Solve NLPs in batches: one jitted vmapped call per horizon bucket; results in input order.
+
+    Problems are grouped by padded horizon (a multiple of ``options.step_multiple``;
+    waypoint / obstacle counts padded to the maxima over all problems), each group is
+    padded (its size to a power of two with copies of its first problem when
+    ``options.pad_batch``) and solved by :func:`solve`. ``time_s`` of each solution is its
+    group's wall time (including host transfers, excluding nothing) divided by the
+    group size.
+    """
+    problems = list(problems)
+    results: list[NLPSolution | None] = [None] * len(problems)
+    if not problems:
+        return []
+    for bucket, index in sorted(_group_by_bucket(problems, options.step_multiple).items()):
+        start = time.perf_counter()
+        group = [problems[i] for i in index]
+        batch = build_batch(group, bucket)
+        n = len(group)
+        if options.pad_batch:
+            padded = 1 << max(0, (n - 1).bit_length())
+            batch = take(batch, np.concatenate([np.arange(n), np.zeros(padded - n, int)]))
+        out = jax.device_get(solve(batch, options))
+        elapsed = time.perf_counter() - start
+        for j, i in enumerate(index):
+            T = problems[i].T
+            traj = np.concatenate([np.asarray(problems[i].x0, np.float64)[None], np.asarray(out.x[j, :T], np.float64)])
+            results[i] = NLPSolution(
+                id=problems[i].id,
+                status=STATUS_NAMES[int(out.status[j])],
+                feasible=bool(out.feasible[j]),
+                cost=float(out.cost[j]),
+                max_violation=float(out.max_violation[j]),
+                trajectory=traj,
+                iterations=int(out.iterations[j]),
+                time_s=elapsed / n,
+            )
+    return results  # type: ignore[return-value]

@@ -1,0 +1,196 @@
+"""The terms of the trajectory NLP, one small pure function each (issue 3's exact definition).
+
+Notation (one problem, padded to ``S`` steps; arrays of :class:`lgpjax.nlp.batch.ProblemBatch`
+without the leading batch axis): free variables ``x [S, 2]`` hold ``x_1..x_S``; the
+fixed start is ``x_0 = x0`` and ``x_{-1} = x_0``; steps ``s > T`` are padding.
+
+Residuals (the cost is the sum of their squares):
+
+* temporal, at window ``s = 1..T`` over ``(x_{s-2}, x_{s-1}, x_s)``:
+  ``r_acc = sqrt(w_acc dt) / dt^2 (x_s - 2 x_{s-1} + x_{s-2})`` and
+  ``r_vel = sqrt(w_vel dt) / dt (x_s - x_{s-1})``;
+* obstacle potential at step ``s = 1..T``: ``r_obs = sqrt(w_obs dt) exp(-alpha d(x_s) / 2)``.
+
+so that ``f = sum ||r_acc||^2 + ||r_vel||^2 + r_obs^2`` is exactly issue 3's cost.
+Constraints: ``h_k = ||x_{t_k} - c_k|| - r_k = 0`` per waypoint and
+``g_s = margin - d(x_s) <= 0`` per step, with the smooth distance
+``d(x) = -(1/gamma) log sum_i exp(-gamma d_i(x))``, ``d_i = ||x - c_i|| - r_i - rho``
+over the obstacles *active* at that step (mask and time window
+``obs_from <= s <= obs_to``). A step with no active obstacle gets ``d = FAR``
+(finite, so every expression and gradient stays NaN-free; ``exp(-alpha FAR)`` is 0
+in float32 and float64).
+
+Norms use :func:`safe_norm` (zero gradient at 0 instead of NaN). Every function here
+is a pure function of one step / window / problem; :func:`over_steps` (``jax.vmap``)
+turns a per-step function into a per-trajectory one, and ``jax.vmap`` again batches
+problems.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import jax
+import jax.numpy as jnp
+
+if TYPE_CHECKING:
+    from lgpjax.nlp.batch import ProblemBatch
+
+Array = jax.Array
+
+FAR = 1.0e3
+"""Distance (m) given to an obstacle that is masked out or outside its time window."""
+
+
+def safe_norm(v: Array) -> Array:
+    """``||v||`` over the last axis, with gradient 0 (not NaN) at ``v = 0``."""
+    sq = jnp.sum(v * v, axis=-1)
+    positive = sq > 0
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
+
+
+def over_steps(fn):
+    """Batch a per-step (or per-window, per-waypoint) term over its leading axis (``jax.vmap``)."""
+    return jax.vmap(fn)
+
+
+# --- per-step / per-window terms ---------------------------------------------------------
+
+
+def obstacle_distances(x: Array, centers: Array, radii: Array, robot_radius: Array) -> Array:
+    """``d_i(x) = ||x - c_i|| - r_i - rho`` for every obstacle: ``x [2]``, ``centers [M, 2]`` -> ``[M]``."""
+    return safe_norm(x[None, :] - centers) - radii - robot_radius
+
+
+def smooth_distance(
+    x: Array, centers: Array, radii: Array, active: Array, robot_radius: Array, gamma: Array
+) -> Array:
+    """Soft-min ``d(x) = -(1/gamma) log sum_{i active} exp(-gamma d_i(x))`` (``FAR`` when none is active).
+
+    Computed as a shifted log-sum-exp; inactive obstacles enter with distance ``FAR``
+    (their weight ``exp(-gamma (FAR - d_min))`` is 0), so the result never exceeds the
+    true minimum over the active obstacles and is finite everywhere.
+    """
+    d = jnp.where(active, obstacle_distances(x, centers, radii, robot_radius), FAR)
+    z = -gamma * d
+    z_max = jax.lax.stop_gradient(jnp.max(z))
+    return -(z_max + jnp.log(jnp.sum(jnp.exp(z - z_max)))) / gamma
+
+
+def acceleration_residual(x_prev2: Array, x_prev: Array, x: Array, scale: Array) -> Array:
+    """``r_acc = scale (x_s - 2 x_{s-1} + x_{s-2})`` with ``scale = sqrt(w_acc dt) / dt^2``; ``[2]``."""
+    return scale * (x - 2.0 * x_prev + x_prev2)
+
+
+def velocity_residual(x_prev: Array, x: Array, scale: Array) -> Array:
+    """``r_vel = scale (x_s - x_{s-1})`` with ``scale = sqrt(w_vel dt) / dt``; ``[2]``."""
+    return scale * (x - x_prev)
+
+
+def temporal_residual(window: Array, acc_scale: Array, vel_scale: Array) -> Array:
+    """``[r_acc, r_vel]`` (``[4]``) of one window ``(x_{s-2}, x_{s-1}, x_s)`` (``window [3, 2]``)."""
+    return jnp.concatenate(
+        [
+            acceleration_residual(window[0], window[1], window[2], acc_scale),
+            velocity_residual(window[1], window[2], vel_scale),
+        ]
+    )
+
+
+def obstacle_residual(distance: Array, obs_scale: Array, alpha: Array) -> Array:
+    """``r_obs = obs_scale exp(-alpha d / 2)`` with ``obs_scale = sqrt(w_obs dt)`` (so ``r_obs^2`` is the potential)."""
+    return obs_scale * jnp.exp(-0.5 * alpha * distance)
+
+
+def waypoint_residual(x: Array, center: Array, radius: Array) -> Array:
+    """Equality ``h = ||x - c|| - r`` (signed distance to the waypoint circle)."""
+    return safe_norm(x - center) - radius
+
+
+def inequality_residual(distance: Array, margin: Array) -> Array:
+    """Inequality ``g = margin - d <= 0``."""
+    return margin - distance
+
+
+# --- per-problem quantities --------------------------------------------------------------
+
+
+def residual_scales(p: ProblemBatch) -> tuple[Array, Array, Array]:
+    """``(sqrt(w_acc dt)/dt^2, sqrt(w_vel dt)/dt, sqrt(w_obs dt))`` of one problem."""
+    acc = jnp.sqrt(p.w_acc * p.dt) / p.dt**2
+    vel = jnp.sqrt(p.w_vel * p.dt) / p.dt
+    obs = jnp.sqrt(p.w_obs * p.dt)
+    return acc, vel, obs
+
+
+def step_numbers(p: ProblemBatch) -> Array:
+    """``[S]`` int: 1-based step numbers ``1..S``."""
+    return jnp.arange(1, p.init.shape[-2] + 1, dtype=p.n_steps.dtype)
+
+
+def step_mask(p: ProblemBatch) -> Array:
+    """``[S]`` bool: True for real steps ``s <= T``."""
+    return step_numbers(p) <= p.n_steps
+
+
+def active_obstacles(p: ProblemBatch) -> Array:
+    """``[S, M]`` bool: obstacle i is present at step s (mask and time window ``obs_from <= s <= obs_to``)."""
+    s = step_numbers(p)[:, None]
+    return p.obs_mask[None, :] & (p.obs_from[None, :] <= s) & (s <= p.obs_to[None, :])
+
+
+def windows(x: Array, x0: Array) -> Array:
+    """``[S, 3, 2]``: window ``s`` is ``(x_{s-2}, x_{s-1}, x_s)`` with ``x_{-1} = x_0 = x0``."""
+    ext = jnp.concatenate([x0[None, :], x0[None, :], x], axis=0)
+    return jnp.stack([ext[:-2], ext[1:-1], ext[2:]], axis=1)
+
+
+def smooth_distances(x: Array, p: ProblemBatch) -> Array:
+    """``[S]``: ``d(x_s)`` at every step (``FAR`` where no obstacle is active)."""
+    active = active_obstacles(p)
+    return over_steps(
+        lambda xs, act: smooth_distance(xs, p.obs_center, p.obs_radius, act, p.robot_radius, p.gamma)
+    )(x, active)
+
+
+def temporal_residuals(x: Array, p: ProblemBatch) -> Array:
+    """``[S, 4]``: ``[r_acc, r_vel]`` of every window, 0 on padded steps."""
+    acc, vel, _ = residual_scales(p)
+    r = over_steps(lambda w: temporal_residual(w, acc, vel))(windows(x, p.x0))
+    return jnp.where(step_mask(p)[:, None], r, 0.0)
+
+
+def obstacle_residuals(x: Array, p: ProblemBatch) -> Array:
+    """``[S]``: ``r_obs`` at every step, 0 on padded steps."""
+    _, _, obs = residual_scales(p)
+    r = obstacle_residual(smooth_distances(x, p), obs, p.alpha)
+    return jnp.where(step_mask(p), r, 0.0)
+
+
+def cost(x: Array, p: ProblemBatch) -> Array:
+    """Issue 3's objective ``f(x)`` of one problem (``x [S, 2]``; padded steps ignored)."""
+    return jnp.sum(temporal_residuals(x, p) ** 2) + jnp.sum(obstacle_residuals(x, p) ** 2)
+
+
+def waypoint_points(x: Array, p: ProblemBatch) -> Array:
+    """``[K, 2]``: ``x_{t_k}`` of every waypoint (padded waypoints point at step 1)."""
+    return x[p.wp_step - 1]
+
+
+def equality_residuals(x: Array, p: ProblemBatch) -> Array:
+    """``[K]``: ``h_k`` of every waypoint, 0 for padded waypoints."""
+    h = over_steps(waypoint_residual)(waypoint_points(x, p), p.wp_center, p.wp_radius)
+    return jnp.where(p.wp_mask, h, 0.0)
+
+
+def inequality_residuals(x: Array, p: ProblemBatch) -> Array:
+    """``[S]``: ``g_s = margin - d(x_s)``; a large negative value on padded steps."""
+    g = inequality_residual(smooth_distances(x, p), p.margin)
+    return jnp.where(step_mask(p), g, -FAR)
+
+
+def max_violation(x: Array, p: ProblemBatch) -> Array:
+    """``max(max_k |h_k|, max_s max(0, g_s))`` (m)."""
+    h = jnp.max(jnp.abs(equality_residuals(x, p)), initial=0.0)
+    g = jnp.max(jnp.maximum(inequality_residuals(x, p), 0.0), initial=0.0)
+    return jnp.maximum(h, g)

@@ -1,0 +1,431 @@
+"""All tie-shortest skeletons: layered search, shortest-path DAG, exact count, lazy enumeration.
+
+The search settles states in order of the key ``(f, g, n)`` where ``g`` is the
+path cost (number of actions for ``mode="bfs"``, summed durations for
+``mode="dijkstra"``), ``n`` the number of actions (a tie-break, so that every
+tie-shortest skeleton also has the same length) and ``f = g + h`` with ``h`` an
+optional consistent lower bound (the goal-count heuristic, see
+:mod:`lgpjax.symbolic.heuristic`; ``h = 0`` gives plain BFS / Dijkstra). All
+states of one key are processed at once, vectorised over ``uint64[N, W]`` state
+words: applicability ``s & pre+ == pre+ and s & pre- == 0`` for every
+(state, action) pair, successors ``(s & ~del) | add``, de-duplication by sorting.
+
+Every edge ``p -a-> c`` whose key ``key(p) + (c_a, c_a, 1)`` equals the key at which
+``c`` is settled is optimal; these edges form the shortest-path DAG. Keeping the
+edges that reach a goal state of the first goal key, the number of tie-shortest
+skeletons is ``N(s0) = 1``, ``N(c) = sum_{p -a-> c} N(p)``, summed over the goal
+states (Python ints: exact). Skeletons are enumerated lazily by a depth-first
+walk of the DAG taking actions in sorted order, so they come out in
+lexicographic order of their action tuples.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from lgpjax.symbolic.domain import Number
+from lgpjax.symbolic.errors import SymbolicError, UnknownActionError, UnreachableGoalError
+from lgpjax.symbolic.grounding import ActionName, GroundedTask, ground
+from lgpjax.symbolic.heuristic import goal_count_batch, max_goal_literals_per_action
+from lgpjax.symbolic.problem import Fact, check_fact, make_problem
+
+SearchMode = Literal["bfs", "dijkstra"]
+State = int | Iterable[Iterable[str]]
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    """The shortest-path DAG of one search and what it gives.
+
+    Attributes:
+      task: the grounded task searched.
+      mode: ``"bfs"`` (unit costs) or ``"dijkstra"`` (durations as costs).
+      start: the start state mask.
+      length: number of actions of every tie-shortest skeleton.
+      cost: their cost (``length`` for BFS, summed durations for Dijkstra).
+      count: exact number of tie-shortest skeletons.
+      n_settled: number of states the search settled (a measure of its work).
+      dag_parent, dag_action, dag_child: ``int64[E]`` edges of the DAG restricted to
+        edges on some tie-shortest skeleton (node 0 is the start).
+      goal_nodes: DAG node ids of the goal states reached.
+    """
+
+    task: GroundedTask
+    mode: str
+    start: int
+    length: int
+    cost: Number
+    count: int
+    n_settled: int
+    dag_parent: np.ndarray
+    dag_action: np.ndarray
+    dag_child: np.ndarray
+    goal_nodes: np.ndarray
+    _adjacency: dict = field(default_factory=dict, repr=False)
+
+    def _children(self) -> dict[int, list[tuple[int, int]]]:
+        if not self._adjacency:
+            order = np.lexsort((self.dag_action, self.dag_parent))
+            adj: dict[int, list[tuple[int, int]]] = {}
+            for p, a, c in zip(
+                self.dag_parent[order].tolist(), self.dag_action[order].tolist(), self.dag_child[order].tolist()
+            ):
+                adj.setdefault(p, []).append((a, c))
+            self._adjacency.update(adj)
+            self._adjacency[-1] = []  # marks "built" even for an empty DAG
+        return self._adjacency
+
+    def skeleton_ids(self, max_n: int | None = None) -> Iterator[tuple[int, ...]]:
+        """Tie-shortest skeletons as action-id tuples, lazily, in lexicographic order, at most ``max_n``."""
+        if max_n is not None and max_n <= 0:
+            return
+        length = self.length
+        if length == 0:
+            yield ()
+            return
+        adj = self._children()
+        goals = set(self.goal_nodes.tolist())
+        path: list[int] = []
+        stack = [iter(adj.get(0, ()))]
+        produced = 0
+        while stack:
+            step = next(stack[-1], None)
+            if step is None:
+                stack.pop()
+                if path:
+                    path.pop()
+                continue
+            a, c = step
+            if len(path) + 1 == length:
+                if c in goals:
+                    path.append(a)
+                    yield tuple(path)
+                    path.pop()
+                    produced += 1
+                    if max_n is not None and produced >= max_n:
+                        return
+                continue
+            path.append(a)
+            stack.append(iter(adj.get(c, ())))
+
+    def skeletons(self, max_n: int | None = None) -> Iterator[tuple[ActionName, ...]]:
+        """Tie-shortest skeletons as tuples of ``(name, arg, ...)``, lazily, lexicographic, at most ``max_n``."""
+        names = self.task.actions
+        for ids in self.skeleton_ids(max_n):
+            yield tuple(names[a] for a in ids)
+
+    def skeleton_array(self, max_n: int | None = None) -> np.ndarray:
+        """The first ``max_n`` skeletons as ``int32[n, length]`` action ids (for batched ranking)."""
+        rows = list(self.skeleton_ids(max_n))
+        return np.asarray(rows, dtype=np.int32).reshape(len(rows), self.length)
+
+
+# --------------------------------------------------------------------------- vectorised helpers
+
+
+def _keys(states: np.ndarray) -> np.ndarray:
+    """One sortable key per row of ``uint64[N, W]``."""
+    if states.shape[1] == 1:
+        return states[:, 0]
+    return np.ascontiguousarray(states).view(np.dtype((np.void, 8 * states.shape[1]))).ravel()
+
+
+def _applicable(task: GroundedTask, states: np.ndarray) -> np.ndarray:
+    """``bool[N, A]``: action ``a`` applicable in state ``n``."""
+    if task.n_words == 1:
+        s = states[:, 0][:, None]
+        pre = task.pre_pos[:, 0][None, :]
+        return ((s & pre) == pre) & ((s & task.pre_neg[:, 0][None, :]) == 0)
+    s = states[:, None, :]
+    pre = task.pre_pos[None]
+    return np.all((s & pre) == pre, axis=-1) & np.all((s & task.pre_neg[None]) == 0, axis=-1)
+
+
+def _goal_mask(task: GroundedTask, states: np.ndarray) -> np.ndarray:
+    gp = task.words(task.goal_pos)[None, :]
+    gn = task.words(task.goal_neg)[None, :]
+    return np.all((states & gp) == gp, axis=1) & np.all((states & gn) == 0, axis=1)
+
+
+# --------------------------------------------------------------------------- search
+
+
+def search(
+    task: GroundedTask,
+    mode: SearchMode = "bfs",
+    *,
+    start: State | None = None,
+    heuristic: bool = True,
+) -> SearchResult:
+    """All tie-shortest skeletons from ``start`` (default: the task's initial state) to a goal state.
+
+    Args:
+      task: a grounded task (:func:`lgpjax.symbolic.ground`).
+      mode: ``"bfs"`` (every action costs 1) or ``"dijkstra"`` (an action costs its duration).
+      start: a start state (fact tuples or a mask); facts unknown to ``task`` are not allowed here
+        (:func:`goal_reachable_from` re-grounds for such states).
+      heuristic: order by ``f = g + h`` with the consistent goal-count bound (same result, fewer states).
+
+    Returns:
+      The :class:`SearchResult`.
+
+    Raises:
+      UnreachableGoalError: no action sequence reaches the goal; names the goal facts that no
+        action can make true when that is the reason.
+    """
+    if mode not in ("bfs", "dijkstra"):
+        raise SymbolicError(f"unknown search mode {mode!r}; expected 'bfs' or 'dijkstra'")
+    s0 = task.init if start is None else (start if isinstance(start, int) else task.mask(start))
+    _check_achievable(task, s0)
+    n_actions, W = task.n_actions, task.n_words
+    step_costs: list[Number] = [1] * n_actions if mode == "bfs" else list(task.costs)
+    if any(c <= 0 for c in step_costs):
+        raise SymbolicError("Dijkstra needs positive action durations")
+    distinct = sorted(set(step_costs))
+    group_of = np.array([distinct.index(c) for c in step_costs], dtype=np.int64)
+    m = max_goal_literals_per_action(task)
+    h_unit = min(distinct) if distinct else 1  # h_cost(s) = ceil(h(s)/m) * min cost: consistent
+
+    def lower_bounds(states: np.ndarray) -> np.ndarray:
+        """``ceil(h(s) / m)`` per state (in actions); zeros without the heuristic."""
+        if not heuristic:
+            return np.zeros(len(states), dtype=np.int64)
+        return -(-goal_count_batch(task, states) // m)
+
+    not_delete = ~task.delete
+    start_words = task.words(s0)[None, :]
+    sorted_keys = _keys(start_words).copy()
+    n_nodes = 1
+    edges: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    buckets: dict[tuple, list] = {}
+    heap: list[tuple] = []
+
+    def expand(states: np.ndarray, ids: np.ndarray, g: Number, n: int) -> None:
+        if n_actions == 0 or len(states) == 0:
+            return
+        i, a = np.nonzero(_applicable(task, states))
+        if len(i) == 0:
+            return
+        succ = (states[i] & not_delete[a]) | task.add[a]
+        parents = ids[i]
+        for gi, c in enumerate(distinct):
+            sel = group_of[a] == gi if len(distinct) > 1 else slice(None)
+            if len(distinct) > 1 and not sel.any():
+                continue
+            s_sel, p_sel, a_sel = succ[sel], parents[sel], a[sel]
+            g2 = g + c
+            # f = g2 + h(child): one bucket per distinct key
+            lb = lower_bounds(s_sel)
+            values = np.unique(lb)
+            for hv in values.tolist():
+                pick = lb == hv if len(values) > 1 else slice(None)
+                key = (g2 + hv * h_unit, g2, n + 1)
+                if key not in buckets:
+                    buckets[key] = []
+                    heapq.heappush(heap, key)
+                buckets[key].append((s_sel[pick], p_sel[pick], a_sel[pick]))
+
+    goal_nodes = np.zeros(0, dtype=np.int64)
+    final_key: tuple | None = None
+    if _goal_mask(task, start_words)[0]:
+        final_key = (0, 0, 0)
+        goal_nodes = np.zeros(1, dtype=np.int64)
+    else:
+        expand(start_words, np.zeros(1, dtype=np.int64), 0, 0)
+    while heap and final_key is None:
+        key = heapq.heappop(heap)
+        parts = buckets.pop(key)
+        succ = np.concatenate([p[0] for p in parts]) if len(parts) > 1 else parts[0][0]
+        par = np.concatenate([p[1] for p in parts]) if len(parts) > 1 else parts[0][1]
+        act = np.concatenate([p[2] for p in parts]) if len(parts) > 1 else parts[0][2]
+        k = _keys(succ)
+        pos = np.searchsorted(sorted_keys, k)
+        found = sorted_keys[np.minimum(pos, len(sorted_keys) - 1)] == k
+        if found.any():
+            fresh = ~found
+            succ, par, act, k = succ[fresh], par[fresh], act[fresh], k[fresh]
+        if len(k) == 0:
+            continue
+        uniq, first, inverse = np.unique(k, return_index=True, return_inverse=True)
+        new_ids = np.arange(n_nodes, n_nodes + len(uniq), dtype=np.int64)
+        edges.append((par, act, new_ids[inverse.ravel()]))
+        new_states = succ[first]
+        sorted_keys = np.insert(sorted_keys, np.searchsorted(sorted_keys, uniq), uniq)
+        n_nodes += len(uniq)
+        at_goal = _goal_mask(task, new_states)
+        if at_goal.any():
+            final_key = key
+            goal_nodes = new_ids[at_goal]
+            break
+        expand(new_states, new_ids, key[1], key[2])
+    if final_key is None:
+        raise UnreachableGoalError(
+            f"goal unreachable: no sequence of actions of {task.domain.name!r} leads from the start state "
+            f"of {task.problem.name!r} to a state with {_goal_text(task)}"
+        )
+    parent, action, child = _prune_to_goals(edges, goal_nodes, n_nodes)
+    count = _count_paths(parent, child, goal_nodes, n_nodes)
+    return SearchResult(
+        task=task,
+        mode=mode,
+        start=s0,
+        length=int(final_key[2]),
+        cost=final_key[1],
+        count=count,
+        n_settled=n_nodes,
+        dag_parent=parent,
+        dag_action=action,
+        dag_child=child,
+        goal_nodes=goal_nodes,
+    )
+
+
+def _prune_to_goals(edges, goal_nodes: np.ndarray, n_nodes: int):
+    """Keep the optimal edges from which a goal node is reachable (buckets walked backwards)."""
+    useful = np.zeros(n_nodes, dtype=bool)
+    useful[goal_nodes] = True
+    kept = []
+    for par, act, child in reversed(edges):
+        sel = useful[child]
+        if sel.any():
+            useful[par[sel]] = True
+            kept.append((par[sel], act[sel], child[sel]))
+    kept.reverse()
+    if not kept:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    return tuple(np.concatenate([k[i] for k in kept]).astype(np.int64) for i in range(3))
+
+
+def _count_paths(parent: np.ndarray, child: np.ndarray, goal_nodes: np.ndarray, n_nodes: int) -> int:
+    """``N(c) = sum_{p -> c} N(p)`` in bucket order (parents always precede children), exact Python ints."""
+    if len(parent) == 0:
+        return 1 if len(goal_nodes) else 0
+    paths = np.zeros(n_nodes, dtype=object)
+    paths[:] = 0
+    paths[0] = 1
+    # edges are stored bucket by bucket and every child lies in its own edge's bucket, so one pass in
+    # order of the child's id (ids grow with buckets) sees every parent's final count first.
+    order = np.argsort(child, kind="stable")
+    p_sorted, c_sorted = parent[order], child[order]
+    boundaries = np.flatnonzero(np.diff(c_sorted)) + 1
+    starts = np.concatenate([[0], boundaries])
+    ends = np.concatenate([boundaries, [len(c_sorted)]])
+    p_list = p_sorted.tolist()
+    c_list = c_sorted.tolist()
+    for s, e in zip(starts.tolist(), ends.tolist()):
+        total = 0
+        for j in range(s, e):
+            total += paths[p_list[j]]
+        paths[c_list[s]] = total
+    return int(sum(paths[goal_nodes].tolist()))
+
+
+def _goal_text(task: GroundedTask) -> str:
+    pos = [f for f in task.facts if task.goal_pos >> task.fact_index[f] & 1]
+    neg = [f for f in task.facts if task.goal_neg >> task.fact_index[f] & 1]
+    parts = [" ".join("(" + " ".join(f) + ")" for f in pos)]
+    if neg:
+        parts.append("not " + " ".join("(" + " ".join(f) + ")" for f in neg))
+    return " and ".join(p for p in parts if p) or "the empty goal"
+
+
+def _check_achievable(task: GroundedTask, state: int) -> None:
+    added = 0
+    deleted = 0
+    for a, d in zip(task.add_int, task.delete_int):
+        added |= a
+        deleted |= d
+    missing = task.goal_pos & ~state & ~added
+    stuck = task.goal_neg & state & ~deleted
+    if missing or stuck:
+        bad = [f for f in task.facts if (missing | stuck) >> task.fact_index[f] & 1]
+        facts = " ".join("(" + " ".join(f) + ")" for f in bad)
+        what = []
+        if missing:
+            what.append("no action can add")
+        if stuck:
+            what.append("no action can delete")
+        raise UnreachableGoalError(
+            f"goal unreachable: {' / '.join(what)} the goal fact(s) {facts} of {task.problem.name!r}",
+            tuple(bad),
+        )
+
+
+# --------------------------------------------------------------------------- checks from a new state
+
+
+def _task_for_state(task: GroundedTask, state: State) -> tuple[GroundedTask, int]:
+    """``(task, mask)`` for ``state``; re-grounds when the state holds facts the task does not know."""
+    if isinstance(state, int):
+        return task, state
+    facts = [tuple(str(p).lower() for p in f) for f in state]
+    if task.knows(facts):
+        return task, task.mask(facts)
+    problem = task.problem
+    for f in facts:
+        check_fact(task.domain, problem.objects, f, where="state fact", filename=problem.name)
+    regrounded = ground(
+        task.domain,
+        make_problem(
+            task.domain,
+            problem.objects,
+            facts,
+            problem.goal_pos,
+            goal_negative=problem.goal_neg,
+            name=problem.name,
+        ),
+    )
+    return regrounded, regrounded.init
+
+
+def goal_reachable_from(task: GroundedTask, state: State) -> bool:
+    """True when some action sequence leads from ``state`` (facts or mask) to a goal state."""
+    t, s = _task_for_state(task, state)
+    try:
+        search(t, "bfs", start=s)
+    except UnreachableGoalError:
+        return False
+    return True
+
+
+def skeleton_reaches_goal(task: GroundedTask, state: State, skeleton: Sequence[Sequence[str]]) -> bool:
+    """True when every action of ``skeleton`` is applicable in turn from ``state`` and the last state is a goal.
+
+    Args:
+      task: the grounded task.
+      state: the current state (fact tuples or a mask).
+      skeleton: the remaining actions, ``[("move", "table"), ("place", "cup_red", "table"), ...]``.
+
+    Raises:
+      UnknownActionError: an action name or argument the domain cannot ground.
+    """
+    t, s = _task_for_state(task, state)
+    for step in skeleton:
+        name = tuple(str(p).lower() for p in step)
+        a = t.action_index.get(name)
+        if a is None:
+            if not _is_valid_action(t, name):
+                raise UnknownActionError(f"unknown action {'(' + ' '.join(name) + ')'} for domain {t.domain.name!r}")
+            return False  # a well-formed action that is never applicable from this task's reachable facts
+        if not t.applicable(s, a):
+            return False
+        s = t.apply(s, a)
+    return t.is_goal(s)
+
+
+def _is_valid_action(task: GroundedTask, name: ActionName) -> bool:
+    try:
+        schema = task.domain.action(name[0])
+    except KeyError:
+        return False
+    args = name[1:]
+    if len(args) != len(schema.parameters):
+        return False
+    objects = task.problem.objects
+    return all(a in objects and task.domain.is_subtype(objects[a], t) for a, (_, t) in zip(args, schema.parameters))
