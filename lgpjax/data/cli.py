@@ -104,6 +104,9 @@ def _generate(args) -> int:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     summary = generate_atomically(args.out, args.seed, recordings=recordings, progress=True,
                                   workers=workers, replace=args.force)
+    if summary is None:  # another process completed the same directory first
+        print(f"{args.out}: completed by another process meanwhile; kept its files", file=sys.stderr)
+        return 0
     if args.json:
         print(json.dumps(summary.to_json(), indent=1))
     else:
@@ -115,25 +118,28 @@ def _generate(args) -> int:
 
 def _segments(args) -> int:
     from lgpjax.data.loader import load_dataset
-    from lgpjax.data.segments import find_dataset_segments, prediction_segments, task_stretches
+    from lgpjax.data.segments import find_dataset_segments, is_selected, prediction_segments, task_stretches
 
     directory = _data_dir(args)
     dataset = load_dataset(directory, keep=False)
     if args.all:
         segments = [s for name in dataset for s in task_stretches(dataset[name])]
+        selected = [s for s in segments if is_selected(s)]
     else:
-        segments = find_dataset_segments(dataset)
+        segments = selected = find_dataset_segments(dataset)
     if args.prediction:
-        segments = prediction_segments(segments)
+        segments = prediction_segments(selected)
     if args.json:
         print(json.dumps([s.to_json() for s in segments], indent=1))
         return 0
+    # i = index among the recording's selected segments (what `data plot --segment` takes)
+    index: dict[tuple[str, int], int] = {}
+    for s in selected:
+        index[(s.recording, s.start)] = sum(1 for key in index if key[0] == s.recording)
     print(f"{len(segments)} segments in {directory}")
     print(f"{'#':>3} {'rec':<6} {'i':>2} {'start':>7} {'end':>7} {'dur s':>6}  {'task':<13} n  objects")
-    per_recording: dict[str, int] = {}
     for k, s in enumerate(segments):
-        i = per_recording.get(s.recording, 0)
-        per_recording[s.recording] = i + 1
+        i = index.get((s.recording, s.start), "-")
         print(f"{k:>3} {s.recording:<6} {i:>2} {s.start:>7} {s.end:>7} {s.duration_s:>6.1f}  "
               f"{s.task:<13} {s.n_carries}  {' '.join(s.objects)}")
     return 0

@@ -11,8 +11,9 @@ cups, jug and bowl on either shelf), and the task stretches:
   followed by ``clear_table_n`` (carry everything back to free shelf slots);
 * per recording a seeded number of *selected* cycles (``set_table_2`` with 4-6 carries,
   ``set_table_3`` with 6-7 carries), summing to :data:`N_SELECTED` = 63 over the default
-  11 recordings, plus ``set_table_1`` cycles (2-3 carries) and ``set_table_3`` cycles with
-  both jug and bowl (8 carries), which the selection rules reject.
+  11 recordings, plus one ``set_table_1`` cycle (2-3 carries) per recording and, in about a
+  third of the recordings, a ``set_table_3`` cycle with both jug and bowl (8 carries); the
+  selection rules reject these.
 
 ``lgpjax.data.motion.synthesize_recording`` turns each plan into 120 Hz motion, which
 :func:`lgpjax.data.writer.write_recording` writes. The selected count is a consequence of
@@ -221,7 +222,7 @@ def _set_cycle(rng: np.random.Generator, room: _Room, persons: int, extras: tupl
 
 def _selected_cycle(rng: np.random.Generator) -> tuple[int, tuple[str, ...]]:
     """Persons and extra objects of a cycle the selection rules accept (4..7 carries)."""
-    if rng.random() < 0.5:
+    if rng.random() < 0.55:
         k = int(rng.integers(0, 3))  # set_table_2 with 4, 5 or 6 carries
         return 2, tuple(str(e) for e in rng.permutation(["jug", "bowl"])[:k])
     k = int(rng.integers(0, 2))  # set_table_3 with 6 or 7 carries
@@ -263,9 +264,9 @@ def plan_dataset(seed: int = 0, recordings: tuple[str, ...] = fmt.RECORDINGS,
             loc, slot = free[int(r.integers(len(free)))]
             initial[obj] = room.put_on_shelf(obj, loc, slot)
         cycles = [_selected_cycle(r) for _ in range(selected_counts[index])]
-        cycles += [(1, tuple(str(e) for e in r.permutation(["jug", "bowl"])[: int(r.integers(0, 2))]))
-                   for _ in range(int(r.integers(1, 3)))]
-        cycles += [(3, ("jug", "bowl")) for _ in range(int(r.integers(0, 2)))]
+        cycles.append((1, tuple(str(e) for e in r.permutation(["jug", "bowl"])[: int(r.integers(0, 2))])))
+        if r.random() < 0.35:
+            cycles.append((3, ("jug", "bowl")))
         tasks: list[TaskStretch] = []
         for i in r.permutation(len(cycles)):
             tasks.extend(_set_cycle(r, room, *cycles[int(i)]))

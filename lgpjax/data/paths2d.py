@@ -86,7 +86,7 @@ class DiscWorld:
         """True when every segment of ``path [k, 2]`` clears every disc (relaxed radii for the discs around start / goal)."""
         if len(self.discs) == 0 or len(path) < 2:
             return True
-        radii = self._radii({**start_relax, **goal_relax})
+        radii = self._radii(_merge_relax(start_relax, goal_relax))
         dist = segment_disc_distance(path[:-1], path[1:], self.discs[:, :2])
         return bool(np.all(dist >= radii - 1e-9))
 
@@ -100,7 +100,7 @@ class DiscWorld:
         """Shortest collision-free polyline ``[k, 2]`` from ``start`` to ``goal`` through the visibility graph."""
         start, goal = np.asarray(start, float), np.asarray(goal, float)
         sr, gr = dict(start_relax or {}), dict(goal_relax or {})
-        r_start, r_goal, r_both = self._radii(sr), self._radii(gr), self._radii({**sr, **gr})
+        r_start, r_goal, r_both = self._radii(sr), self._radii(gr), self._radii(_merge_relax(sr, gr))
         direct = self._free(start, goal, r_both) if len(self.discs) else True
         if direct:
             return np.stack([start, goal])
@@ -144,12 +144,56 @@ class DiscWorld:
         start_relax: dict[int, float] | None = None,
         goal_relax: dict[int, float] | None = None,
         iterations: int = 4,
-    ) -> np.ndarray:
-        """:meth:`shortest_path` with corners rounded by Chaikin cutting (kept only if still collision-free)."""
+    ) -> tuple[np.ndarray, bool]:
+        """:meth:`shortest_path` with corners rounded by Chaikin cutting.
+
+        Returns ``(path, smoothed)``: the rounded path when it is still
+        collision-free, else the raw polyline and False.
+        """
         sr, gr = dict(start_relax or {}), dict(goal_relax or {})
         path = self.shortest_path(start, goal, sr, gr)
         smooth = chaikin(path, iterations)
-        return smooth if self.polyline_free(smooth, sr, gr) else path
+        if self.polyline_free(smooth, sr, gr):
+            return smooth, True
+        for cut in (0.3, 0.15, 0.08, 0.04, 0.02):  # smaller roundings where Chaikin cuts into a disc
+            smooth = round_corners(path, cut)
+            if self.polyline_free(smooth, sr, gr):
+                return smooth, True
+        return path, False
+
+
+def walking_path(
+    worlds: tuple[DiscWorld, ...],
+    start: np.ndarray,
+    goal: np.ndarray,
+    start_relax: dict[int, float] | None = None,
+    goal_relax: dict[int, float] | None = None,
+) -> np.ndarray:
+    """The first smoothed collision-free path over ``worlds`` (same discs, decreasing node margins).
+
+    A wide margin leaves room for the corner cutting; a tight one still finds
+    narrow passages. When no smoothed path is free, the last world's raw polyline.
+    """
+    last = None
+    for world in worlds:
+        try:
+            path, smoothed = world.smooth_path(start, goal, start_relax, goal_relax)
+        except DataError:
+            continue
+        if smoothed:
+            return path
+        last = path
+    if last is None:
+        return worlds[-1].shortest_path(start, goal, start_relax, goal_relax)  # raises the DataError
+    return last
+
+
+def _merge_relax(a: dict[int, float], b: dict[int, float]) -> dict[int, float]:
+    """Relaxed radii of both ends; a disc relaxed at both ends keeps the smaller radius."""
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = min(out.get(k, v), v)
+    return out
 
 
 def chaikin(path: np.ndarray, iterations: int) -> np.ndarray:
@@ -163,6 +207,29 @@ def chaikin(path: np.ndarray, iterations: int) -> np.ndarray:
         mid = np.stack([q, r], 1).reshape(-1, 2)[1:-1]
         p = np.concatenate([p[:1], mid, p[-1:]])
     return p
+
+
+def round_corners(path: np.ndarray, cut: float, samples: int = 12) -> np.ndarray:
+    """Replace each interior vertex ``v`` by a quadratic Bezier from ``v - d u_in`` to ``v + d u_out``.
+
+    ``d = min(cut, |in| / 2.01, |out| / 2.01)``: a tangent-continuous path that
+    stays inside the corner triangles (deviation from the polyline <= ``d``).
+    """
+    p = np.asarray(path, dtype=float)
+    if len(p) < 3:
+        return p
+    out = [p[0]]
+    t = np.linspace(0.0, 1.0, samples)[:, None]
+    for i in range(1, len(p) - 1):
+        a, v, b = p[i - 1], p[i], p[i + 1]
+        la, lb = np.linalg.norm(v - a), np.linalg.norm(b - v)
+        if la < 1e-9 or lb < 1e-9:
+            continue
+        d = min(cut, la / 2.01, lb / 2.01)
+        q0, q2 = v - d * (v - a) / la, v + d * (b - v) / lb
+        out.extend((1 - t) ** 2 * q0 + 2 * (1 - t) * t * v + t**2 * q2)
+    out.append(p[-1])
+    return np.asarray(out)
 
 
 def resample_by_arclength(path: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

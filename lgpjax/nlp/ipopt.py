@@ -133,6 +133,24 @@ def _expressions(problem: NLPProblem, ca) -> tuple[Any, Any, Any, Any]:
     return X, f, h, d.T
 
 
+def _evaluate(problem: NLPProblem, function, trajectory: np.ndarray) -> tuple[float, float]:
+    """``(f, max_violation)`` from the CasADi function ``x -> (f, h, d)`` at ``trajectory``."""
+    x = np.asarray(trajectory, dtype=float)
+    if x.shape == (problem.T + 1, 2):
+        x = x[1:]
+    if x.shape != (problem.T, 2):
+        raise LgpjaxError(f"trajectory of shape {x.shape} for a problem with T={problem.T}")
+    f, h, d = function(x.reshape(-1))
+    h = np.asarray(h, dtype=float).ravel()
+    d = np.asarray(d, dtype=float).ravel()
+    violation = 0.0
+    if h.size:
+        violation = max(violation, float(np.max(np.abs(h))))
+    if d.size:
+        violation = max(violation, float(np.max(np.maximum(0.0, problem.margin - d))))
+    return float(f), violation
+
+
 def _start_point(problem: NLPProblem) -> np.ndarray:
     """``[T, 2]`` initial guess shared with the JAX backend."""
     if problem.init is not None:
@@ -168,20 +186,7 @@ class IpoptNLP:
 
     def evaluate(self, trajectory: np.ndarray) -> tuple[float, float]:
         """``(f, max_violation)`` at ``trajectory`` (``[T+1, 2]`` including ``x_0``, or ``[T, 2]``)."""
-        x = np.asarray(trajectory, dtype=float)
-        if x.shape == (self.problem.T + 1, 2):
-            x = x[1:]
-        if x.shape != (self.problem.T, 2):
-            raise LgpjaxError(f"trajectory of shape {x.shape} for a problem with T={self.problem.T}")
-        f, h, d = self._evaluate(x.reshape(-1))
-        h = np.asarray(h, dtype=float).ravel()
-        d = np.asarray(d, dtype=float).ravel()
-        violation = 0.0
-        if h.size:
-            violation = max(violation, float(np.max(np.abs(h))))
-        if d.size:
-            violation = max(violation, float(np.max(np.maximum(0.0, self.problem.margin - d))))
-        return float(f), violation
+        return _evaluate(self.problem, self._evaluate, trajectory)
 
     def solve(self, init: np.ndarray | None = None, *, tol: float = DEFAULT_TOL) -> NLPSolution:
         """Solve from ``init`` (``[T, 2]``; None: the shared initial path); feasibility judged at ``tol``.
@@ -245,25 +250,14 @@ def solve_problems_ipopt(
 
 
 def evaluate_trajectory(problem: NLPProblem, trajectory: np.ndarray) -> tuple[float, float]:
-    """Reference ``(f, max_violation)`` of ``trajectory`` (``[T+1, 2]``) from the CasADi expressions.
+    """Reference ``(f, max_violation)`` of ``trajectory`` (``[T+1, 2]`` or ``[T, 2]``) from the CasADi expressions.
 
     Independent of the JAX implementation; used by the tests to check the JAX solver's
     reported cost and violation.
     """
     ca = _casadi()
     X, f, h, d = _expressions(problem, ca)
-    fn = ca.Function("evaluate", [ca.vec(X)], [f, h, d])
-    x = np.asarray(trajectory, dtype=float)
-    if x.shape != (problem.T + 1, 2):
-        raise LgpjaxError(f"trajectory of shape {x.shape}, expected {(problem.T + 1, 2)}")
-    fv, hv, dv = fn(x[1:].reshape(-1))
-    hv = np.asarray(hv, dtype=float).ravel()
-    dv = np.asarray(dv, dtype=float).ravel()
-    violation = max(
-        float(np.max(np.abs(hv))) if hv.size else 0.0,
-        float(np.max(np.maximum(0.0, problem.margin - dv))) if dv.size else 0.0,
-    )
-    return float(fv), violation
+    return _evaluate(problem, ca.Function("evaluate", [ca.vec(X)], [f, h, d]), trajectory)
 
 
 __all__ = [

@@ -87,6 +87,9 @@ class SolverOptions:
         fraction (None: 1e-10 for float64, 1e-6 for float32).
       cost_rtol: an outer loop converges (when feasible) once the cost changes by less
         than this fraction between outer iterations.
+      violation_target: convergence also needs ``max_violation <= violation_target * tol``
+        (penalties of constraints above it keep rising); the margin below ``tol`` makes the
+        cost of the returned point close to that of the exact (IPOPT) solution.
       step_multiple: padded horizons are multiples of this (shape buckets).
       pad_batch: pad the batch size to a power of two (fewer distinct compiled shapes).
     """
@@ -104,6 +107,7 @@ class SolverOptions:
     damping_init: float = 1e-4
     inner_rtol: float | None = None
     cost_rtol: float = 1e-4
+    violation_target: float = 0.1
     step_multiple: int = 64
     pad_batch: bool = True
 
@@ -126,6 +130,8 @@ class SolverOptions:
         for name in ("mu_init", "damping_init", "cost_rtol"):
             if not getattr(self, name) > 0:
                 raise bad(name, getattr(self, name), "> 0")
+        if not 0 < self.violation_target <= 1:
+            raise bad("violation_target", self.violation_target, "in (0, 1]")
         if not self.mu_increase > 1:
             raise bad("mu_increase", self.mu_increase, "> 1")
 
@@ -341,20 +347,24 @@ def _outer_update(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> Solv
     lam_in = jnp.where(valid, jnp.maximum(0.0, st.lam_in + st.mu_in * g), 0.0)
 
     cap = opts.penalty_cap
-    small = 0.1 * opts.tol
+    small = opts.violation_target * opts.tol
     raise_eq = (viol_eq > small) & (viol_eq > 0.25 * st.viol_eq)
     raise_in = (viol_in > small) & (viol_in > 0.25 * st.viol_in)
     mu_eq = jnp.where(raise_eq, jnp.minimum(st.mu_eq * opts.mu_increase, cap), st.mu_eq)
     mu_in = jnp.where(raise_in, jnp.minimum(st.mu_in * opts.mu_increase, cap), st.mu_in)
 
-    better = jnp.where(
-        feasible,
-        ~st.best_feasible | (f < st.best_cost),
-        ~st.best_feasible & (violation < st.best_violation),
+    # tiers: 0 = meets the convergence target, 1 = feasible, 2 = infeasible; lower tier wins,
+    # then lower cost (tiers 0, 1) or lower violation (tier 2).
+    tier = jnp.where(violation <= small, 0, jnp.where(feasible, 1, 2))
+    best_tier = jnp.where(
+        st.best_violation <= small, 0, jnp.where(st.best_violation <= opts.tol, 1, 2)
+    )
+    better = (tier < best_tier) | (
+        (tier == best_tier) & jnp.where(tier < 2, f < st.best_cost, violation < st.best_violation)
     )
     pick = lambda new, old: jnp.where(better, new, old)  # noqa: E731
 
-    converged = feasible & (jnp.abs(f - st.cost) <= opts.cost_rtol * jnp.maximum(jnp.abs(f), 1.0))
+    converged = (violation <= small) & (jnp.abs(f - st.cost) <= opts.cost_rtol * jnp.maximum(jnp.abs(f), 1.0))
     at_cap = jnp.any((viol_eq > opts.tol) & (st.mu_eq >= cap)) | jnp.any((viol_in > opts.tol) & (st.mu_in >= cap))
     previous = jnp.maximum(jnp.max(st.viol_eq, initial=0.0), jnp.max(st.viol_in, initial=0.0))
     stalled = ~feasible & at_cap & (violation > 0.9 * previous)

@@ -74,7 +74,8 @@ def smooth_distance(
     d = jnp.where(active, obstacle_distances(x, centers, radii, robot_radius), FAR)
     z = -gamma * d
     z_max = jax.lax.stop_gradient(jnp.max(z))
-    return -(z_max + jnp.log(jnp.sum(jnp.exp(z - z_max)))) / gamma
+    soft = -(z_max + jnp.log(jnp.sum(jnp.exp(z - z_max)))) / gamma
+    return jnp.where(jnp.any(active), soft, FAR)
 
 
 def acceleration_residual(x_prev2: Array, x_prev: Array, x: Array, scale: Array) -> Array:

@@ -410,15 +410,23 @@ class _AtomContext:
             if len(lst.items) != 2:
                 raise r.fail(lst, f"expected exactly one atom in '(not ...)' in the {what} of {self.action!r}")
             inner = r.slist(lst.items[1], "an atom inside '(not ...)'")
-            if r.head(inner) in ("and", "not", "at", "over", *self._UNSUPPORTED):
+            if r.head(inner) in ("and", "not", *self._UNSUPPORTED) or self._is_timed(inner):
                 raise r.fail(inner, f"'(not ...)' must wrap a single atom in the {what} of {self.action!r}", UnsupportedPddlError)
             neg.append(self.atom(inner, allow_wildcard=allow_wildcard, what=what))
-        elif head in self._TIMED:
+        elif head in self._TIMED and self._is_timed(lst):
             self._timed(lst, pos, neg, allow_wildcard=allow_wildcard, timed=timed, what=what)
         elif head in self._UNSUPPORTED:
             raise r.fail(lst, f"'{head}' is not supported in the {what} of {self.action!r}", UnsupportedPddlError)
         else:
             pos.append(self.atom(lst, allow_wildcard=False, what=what))
+
+    @staticmethod
+    def _is_timed(lst: SList) -> bool:
+        """``(at start ..)``, ``(at end ..)``, ``(over all ..)`` (a predicate may itself be called ``at``)."""
+        second = lst.items[1] if len(lst.items) > 1 else None
+        if not isinstance(second, Token):
+            return False
+        return (lst.items[0].text, second.text) in (("at", "start"), ("at", "end"), ("over", "all"))
 
     def _timed(self, lst: SList, pos, neg, *, allow_wildcard: bool, timed: bool, what: str) -> None:
         r = self.r

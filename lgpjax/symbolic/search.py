@@ -22,6 +22,7 @@ lexicographic order of their action tuples.
 from __future__ import annotations
 
 import heapq
+import itertools
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -33,6 +34,7 @@ from lgpjax.symbolic.errors import SymbolicError, UnknownActionError, Unreachabl
 from lgpjax.symbolic.grounding import ActionName, GroundedTask, ground
 from lgpjax.symbolic.heuristic import goal_count_batch, max_goal_literals_per_action
 from lgpjax.symbolic.problem import Fact, check_fact, make_problem
+from lgpjax.symbolic.symmetry import Symmetry, canonicalize, find_symmetry
 
 SearchMode = Literal["bfs", "dijkstra"]
 State = int | Iterable[Iterable[str]]
@@ -68,7 +70,12 @@ class SearchResult:
     goal_nodes: np.ndarray
     _adjacency: dict = field(default_factory=dict, repr=False)
 
-    def _children(self) -> dict[int, list[tuple[int, int]]]:
+    def _chains(self) -> tuple[dict, set]:
+        """Adjacency of the DAG with chains of single-successor nodes collapsed.
+
+        ``chains[p]`` lists ``(action ids, end node)`` in action order: from ``p`` take the first
+        action, then follow the only successor until a node that branches or is a goal.
+        """
         if not self._adjacency:
             order = np.lexsort((self.dag_action, self.dag_parent))
             adj: dict[int, list[tuple[int, int]]] = {}
@@ -76,22 +83,32 @@ class SearchResult:
                 self.dag_parent[order].tolist(), self.dag_action[order].tolist(), self.dag_child[order].tolist()
             ):
                 adj.setdefault(p, []).append((a, c))
-            self._adjacency.update(adj)
-            self._adjacency[-1] = []  # marks "built" even for an empty DAG
-        return self._adjacency
+            goals = set(self.goal_nodes.tolist())
+            chains: dict[int, list[tuple[tuple[int, ...], int]]] = {}
+            for p, out in adj.items():
+                row = []
+                for a, c in out:
+                    ids = [a]
+                    while c not in goals and len(adj.get(c, ())) == 1:
+                        a, c = adj[c][0]
+                        ids.append(a)
+                    row.append((tuple(ids), c))
+                chains[p] = row
+            self._adjacency["chains"] = chains
+            self._adjacency["goals"] = goals
+        return self._adjacency["chains"], self._adjacency["goals"]
 
-    def skeleton_ids(self, max_n: int | None = None) -> Iterator[tuple[int, ...]]:
-        """Tie-shortest skeletons as action-id tuples, lazily, in lexicographic order, at most ``max_n``."""
+    def _walk(self, max_n: int | None, label) -> Iterator[tuple]:
+        """Depth-first walk over collapsed chains; ``label`` maps a chain's action ids to its output pieces."""
         if max_n is not None and max_n <= 0:
             return
-        length = self.length
-        if length == 0:
+        if self.length == 0:
             yield ()
             return
-        adj = self._children()
-        goals = set(self.goal_nodes.tolist())
-        path: list[int] = []
-        stack = [iter(adj.get(0, ()))]
+        chains, goals = self._chains()
+        labelled: dict[tuple[int, ...], tuple] = {}
+        path: list[tuple] = []
+        stack = [iter(chains.get(0, ()))]
         produced = 0
         while stack:
             step = next(stack[-1], None)
@@ -100,24 +117,27 @@ class SearchResult:
                 if path:
                     path.pop()
                 continue
-            a, c = step
-            if len(path) + 1 == length:
-                if c in goals:
-                    path.append(a)
-                    yield tuple(path)
-                    path.pop()
-                    produced += 1
-                    if max_n is not None and produced >= max_n:
-                        return
+            ids, c = step
+            piece = labelled.get(ids)
+            if piece is None:
+                piece = labelled[ids] = label(ids)
+            if c in goals:
+                yield tuple(itertools.chain.from_iterable(path)) + piece
+                produced += 1
+                if max_n is not None and produced >= max_n:
+                    return
                 continue
-            path.append(a)
-            stack.append(iter(adj.get(c, ())))
+            path.append(piece)
+            stack.append(iter(chains[c]))
+
+    def skeleton_ids(self, max_n: int | None = None) -> Iterator[tuple[int, ...]]:
+        """Tie-shortest skeletons as action-id tuples, lazily, in lexicographic order, at most ``max_n``."""
+        return self._walk(max_n, lambda ids: ids)
 
     def skeletons(self, max_n: int | None = None) -> Iterator[tuple[ActionName, ...]]:
         """Tie-shortest skeletons as tuples of ``(name, arg, ...)``, lazily, lexicographic, at most ``max_n``."""
         names = self.task.actions
-        for ids in self.skeleton_ids(max_n):
-            yield tuple(names[a] for a in ids)
+        return self._walk(max_n, lambda ids: tuple(names[a] for a in ids))
 
     def skeleton_array(self, max_n: int | None = None) -> np.ndarray:
         """The first ``max_n`` skeletons as ``int32[n, length]`` action ids (for batched ranking)."""
@@ -160,7 +180,8 @@ def search(
     mode: SearchMode = "bfs",
     *,
     start: State | None = None,
-    heuristic: bool = True,
+    heuristic: bool = False,
+    symmetry: bool = True,
 ) -> SearchResult:
     """All tie-shortest skeletons from ``start`` (default: the task's initial state) to a goal state.
 
@@ -169,7 +190,10 @@ def search(
       mode: ``"bfs"`` (every action costs 1) or ``"dijkstra"`` (an action costs its duration).
       start: a start state (fact tuples or a mask); facts unknown to ``task`` are not allowed here
         (:func:`goal_reachable_from` re-grounds for such states).
-      heuristic: order by ``f = g + h`` with the consistent goal-count bound (same result, fewer states).
+      heuristic: order by ``f = g + h`` with the consistent goal-count bound (same result; off by
+        default: on the set-table problems it prunes little and splits the layers into more buckets).
+      symmetry: search on orbits of interchangeable objects (:mod:`lgpjax.symbolic.symmetry`);
+        same result, far fewer states when several objects share a start and a goal.
 
     Returns:
       The :class:`SearchResult`.
@@ -182,10 +206,48 @@ def search(
         raise SymbolicError(f"unknown search mode {mode!r}; expected 'bfs' or 'dijkstra'")
     s0 = task.init if start is None else (start if isinstance(start, int) else task.mask(start))
     _check_achievable(task, s0)
-    n_actions, W = task.n_actions, task.n_words
-    step_costs: list[Number] = [1] * n_actions if mode == "bfs" else list(task.costs)
+    step_costs: list[Number] = [1] * task.n_actions if mode == "bfs" else list(task.costs)
     if any(c <= 0 for c in step_costs):
         raise SymbolicError("Dijkstra needs positive action durations")
+    sym = find_symmetry(task, s0) if symmetry else None
+    graph = _layered_search(task, s0, step_costs, heuristic, sym)
+    parent, action, child = _prune_to_goals(graph.edges, graph.goal_nodes, graph.n_nodes)
+    count = _count_paths(parent, child, graph.goal_nodes, graph.n_nodes)
+    result = SearchResult(
+        task=task,
+        mode=mode,
+        start=s0,
+        length=int(graph.final_key[2]),
+        cost=graph.final_key[1],
+        count=count,
+        n_settled=graph.n_nodes,
+        dag_parent=parent,
+        dag_action=action,
+        dag_child=child,
+        goal_nodes=graph.goal_nodes,
+    )
+    if sym is not None:
+        _unfold_orbits(result, graph, parent, child, step_costs, sym)
+    return result
+
+
+@dataclass
+class _Graph:
+    """What the layered search leaves: optimal edges per bucket and per-node keys."""
+
+    edges: list
+    goal_nodes: np.ndarray
+    n_nodes: int
+    final_key: tuple
+    node_keys: np.ndarray  # state key of each node, by id
+    node_g: list  # cost of each node, by id
+    node_n: np.ndarray  # number of actions of each node, by id
+
+
+def _layered_search(
+    task: GroundedTask, s0: int, step_costs: list, heuristic: bool, sym: Symmetry | None
+) -> _Graph:
+    n_actions = task.n_actions
     distinct = sorted(set(step_costs))
     group_of = np.array([distinct.index(c) for c in step_costs], dtype=np.int64)
     m = max_goal_literals_per_action(task)
@@ -199,7 +261,12 @@ def search(
 
     not_delete = ~task.delete
     start_words = task.words(s0)[None, :]
+    if sym is not None:
+        start_words = canonicalize(sym, start_words)
     sorted_keys = _keys(start_words).copy()
+    key_blocks = [sorted_keys.copy()]
+    g_blocks: list = [[0]]
+    n_blocks = [np.zeros(1, dtype=np.int64)]
     n_nodes = 1
     edges: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     buckets: dict[tuple, list] = {}
@@ -212,6 +279,8 @@ def search(
         if len(i) == 0:
             return
         succ = (states[i] & not_delete[a]) | task.add[a]
+        if sym is not None:
+            succ = canonicalize(sym, succ)
         parents = ids[i]
         for gi, c in enumerate(distinct):
             sel = group_of[a] == gi if len(distinct) > 1 else slice(None)
@@ -256,6 +325,9 @@ def search(
         edges.append((par, act, new_ids[inverse.ravel()]))
         new_states = succ[first]
         sorted_keys = np.insert(sorted_keys, np.searchsorted(sorted_keys, uniq), uniq)
+        key_blocks.append(uniq)
+        g_blocks.append([key[1]] * len(uniq))
+        n_blocks.append(np.full(len(uniq), key[2], dtype=np.int64))
         n_nodes += len(uniq)
         at_goal = _goal_mask(task, new_states)
         if at_goal.any():
@@ -268,21 +340,66 @@ def search(
             f"goal unreachable: no sequence of actions of {task.domain.name!r} leads from the start state "
             f"of {task.problem.name!r} to a state with {_goal_text(task)}"
         )
-    parent, action, child = _prune_to_goals(edges, goal_nodes, n_nodes)
-    count = _count_paths(parent, child, goal_nodes, n_nodes)
-    return SearchResult(
-        task=task,
-        mode=mode,
-        start=s0,
-        length=int(final_key[2]),
-        cost=final_key[1],
-        count=count,
-        n_settled=n_nodes,
-        dag_parent=parent,
-        dag_action=action,
-        dag_child=child,
+    return _Graph(
+        edges=edges,
         goal_nodes=goal_nodes,
+        n_nodes=n_nodes,
+        final_key=final_key,
+        node_keys=np.concatenate(key_blocks),
+        node_g=[g for block in g_blocks for g in block],
+        node_n=np.concatenate(n_blocks),
     )
+
+
+def _unfold_orbits(
+    result: SearchResult, graph: _Graph, parent: np.ndarray, child: np.ndarray, step_costs: list, sym: Symmetry
+) -> None:
+    """Replace the orbit DAG in ``result`` by the DAG of real states (needed to name skeletons).
+
+    A real state lies on a tie-shortest path iff its orbit does; an edge ``s -a-> t`` is optimal iff
+    ``g([t]) = g([s]) + c_a`` and ``n([t]) = n([s]) + 1``. Walking depth by depth from ``s0`` and keeping
+    the successors whose orbit passes this test gives exactly the states and edges of the real DAG.
+    """
+    task = result.task
+    useful = np.zeros(graph.n_nodes, dtype=bool)
+    useful[0] = True
+    useful[child] = True
+    order = np.argsort(graph.node_keys, kind="stable")
+    orbit_keys = graph.node_keys[order]
+    exact_int = all(isinstance(g, int) for g in graph.node_g) and all(isinstance(c, int) for c in step_costs)
+    node_g = np.asarray(graph.node_g, dtype=np.int64 if exact_int else object)
+    cost = np.asarray(step_costs, dtype=np.int64 if exact_int else object)
+    not_delete = ~task.delete
+    frontier = task.words(result.start)[None, :]
+    frontier_ids = np.zeros(1, dtype=np.int64)
+    frontier_orbit = np.zeros(1, dtype=np.int64)
+    n_real = 1
+    parents, actions, children = [], [], []
+    goal_nodes = np.zeros(1, dtype=np.int64)
+    for depth in range(1, result.length + 1):
+        i, a = np.nonzero(_applicable(task, frontier))
+        succ = (frontier[i] & not_delete[a]) | task.add[a]
+        k = _keys(canonicalize(sym, succ))
+        pos = np.minimum(np.searchsorted(orbit_keys, k), len(orbit_keys) - 1)
+        hit = orbit_keys[pos] == k
+        orbit = np.where(hit, order[pos], 0)
+        ok = hit & useful[orbit] & (graph.node_n[orbit] == depth)
+        ok &= node_g[orbit] == node_g[frontier_orbit[i]] + cost[a]
+        i, a, succ, orbit = i[ok], a[ok], succ[ok], orbit[ok]
+        uniq, first, inverse = np.unique(_keys(succ), return_index=True, return_inverse=True)
+        new_ids = np.arange(n_real, n_real + len(uniq), dtype=np.int64)
+        parents.append(frontier_ids[i])
+        actions.append(a)
+        children.append(new_ids[inverse.ravel()])
+        frontier, frontier_ids, frontier_orbit = succ[first], new_ids, orbit[first]
+        n_real += len(uniq)
+        goal_nodes = new_ids
+    empty = np.zeros(0, dtype=np.int64)
+    object.__setattr__(result, "dag_parent", np.concatenate(parents).astype(np.int64) if parents else empty)
+    object.__setattr__(result, "dag_action", np.concatenate(actions).astype(np.int64) if actions else empty)
+    object.__setattr__(result, "dag_child", np.concatenate(children).astype(np.int64) if children else empty)
+    object.__setattr__(result, "goal_nodes", goal_nodes)
+    object.__setattr__(result, "n_real_dag_nodes", n_real)
 
 
 def _prune_to_goals(edges, goal_nodes: np.ndarray, n_nodes: int):
