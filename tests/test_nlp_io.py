@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from lgpjax.errors import LgpjaxError
-from lgpjax.nlp.instances import example_problems
+from lgpjax.nlp.instances import example_problems, mixed_batch_problems, single_benchmark_problem, skeleton_phases
 from lgpjax.nlp.io import (
     SOLUTION_KEYS,
     NLPInputError,
@@ -306,3 +306,42 @@ def test_parse_problems_accepts_any_line_iterable():
     assert [p.id for p in problems] == ["p0", "second"]
     with pytest.raises(NLPInputError, match=r"^memory:1: field 'T'"):
         parse_problems([json.dumps(dict(_record(), T=-1))], source="memory")
+
+
+# -- the shared instance generator (used by ``nlp example``, the tests and bench/nlp.py) --------
+
+
+def test_skeleton_phases_alternate_and_stretch_to_the_requested_horizon():
+    assert skeleton_phases(4) == [("move", 30), ("pick", 5), ("move", 30), ("place", 5)]
+    phases = skeleton_phases(16, T=450)
+    assert len(phases) == 16 and sum(s for _, s in phases) == 450
+    assert [k for k, _ in phases[:4]] == ["move", "pick", "move", "place"]
+    assert {s for k, s in phases if k != "move"} == {5} and {s for k, s in phases if k == "move"} == {51, 52}
+    with pytest.raises(LgpjaxError, match="too short"):
+        skeleton_phases(16, T=45)
+
+
+def _check_instance(problem: NLPProblem) -> None:
+    humans = [o for o in problem.obstacles if o.radius == 0.2]
+    furniture = [o for o in problem.obstacles if o.radius != 0.2]
+    assert len(furniture) == 5  # table, two shelves, two chairs
+    for h in humans:  # humans stand clear of the furniture
+        assert all(np.hypot(*np.subtract(h.center, f.center)) >= h.radius + f.radius for f in furniture)
+    assert all(  # the start is clear of every obstacle
+        np.hypot(*np.subtract(problem.x0, o.center)) > o.radius + problem.robot_radius for o in problem.obstacles
+    )
+    ts = [w.t for w in problem.waypoints]
+    assert ts == sorted(set(ts)) and ts[-1] == problem.T
+    assert all(w.radius in (1.0, 0.7, 0.8) for w in problem.waypoints)  # limit circles
+
+
+def test_benchmark_instances_have_the_promised_shape():
+    single = single_benchmark_problem()
+    assert single.T == 450 and len(single.obstacles) == 8 and len(single.waypoints) == 9
+    assert single.x0 == (0.0, -1.5)
+    _check_instance(single)
+    batch = mixed_batch_problems(16, seed=2)
+    assert all(60 <= p.T <= 450 for p in batch) and len({p.T for p in batch}) > 8
+    for p in batch + example_problems(6, seed=1):
+        _check_instance(p)
+    assert mixed_batch_problems(3, seed=2) == batch[:3]  # seeded: reproducible

@@ -175,6 +175,13 @@ def test_the_tight_instances_have_active_clearance_constraints(instances, ipopt_
             assert numpy_cost_and_violation(raised, solution.trajectory)[1] > 0.5e-3, problem.id
 
 
+def test_ipopt_starts_from_the_given_init(instances, ipopt_solutions):
+    problem, solution = instances[3], ipopt_solutions[3]
+    (again,) = solve_problems_ipopt([replace(problem, init=solution.trajectory[1:])])
+    assert again.iterations < solution.iterations / 2  # started at the optimum: almost nothing left to do
+    assert again.cost == pytest.approx(solution.cost, rel=1e-6)
+
+
 def test_ipopt_reports_the_goal_inside_an_obstacle_infeasible():
     (solution,) = solve_problems_ipopt([infeasible_problem()])
     assert solution.status == "infeasible" and not solution.feasible

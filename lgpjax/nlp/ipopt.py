@@ -67,6 +67,7 @@ class IpoptOptions:
         """The ``nlpsol`` option dictionary."""
         return {
             "print_time": False,
+            "error_on_fail": False,  # a failed solve is a verdict (status), not an exception
             "ipopt.sb": "yes",
             "ipopt.print_level": int(self.print_level),
             "ipopt.tol": float(self.tol),

@@ -27,7 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lgpjax.symbolic.grounding import GroundedTask
+import math
+
+from lgpjax.symbolic.grounding import GroundedTask, int_to_words
+from lgpjax.symbolic.layout import BitLayout, make_layout
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,43 +41,80 @@ class Symmetry:
       classes: object classes of size >= 2 (sorted names).
       slots: per class, ``int64[m, q]`` fact ids: row ``j`` lists the facts about object ``j``
         in the order of the first object's facts.
-      class_mask: ``uint64[W]`` bits of every fact about a class member.
     """
 
     classes: tuple[tuple[str, ...], ...]
     slots: tuple[np.ndarray, ...]
-    class_mask: np.ndarray
 
     @property
-    def keep_mask(self) -> np.ndarray:
-        """``uint64[W]``: the bits canonicalisation leaves alone."""
-        return self._cache["keep"]
+    def group_order(self) -> int:
+        """``|Γ| = prod_C |C|!``."""
+        out = 1
+        for c in self.classes:
+            out *= math.factorial(len(c))
+        return out
 
-    def __post_init__(self) -> None:
-        # All classes padded to one [C, m, q] layout so that canonicalisation is a fixed
-        # number of array operations whatever the number of classes. Padding members get
-        # the sentinel code 2^q (sorted last) and contribute no bits.
-        n_classes = len(self.slots)
-        m = max(slot.shape[0] for slot in self.slots)
-        q = max(slot.shape[1] for slot in self.slots)
-        ids = np.zeros((n_classes, m, q), dtype=np.int64)
-        valid = np.zeros((n_classes, m, q), dtype=bool)
-        member = np.zeros((n_classes, m), dtype=bool)
-        for c, slot in enumerate(self.slots):
-            ids[c, : slot.shape[0], : slot.shape[1]] = slot
-            valid[c, : slot.shape[0], : slot.shape[1]] = True
-            member[c, : slot.shape[0]] = True
-        n_words = len(self.class_mask)
-        cache = {
-            "keep": ~self.class_mask,
-            "words": ids // 64,
-            "bits": (ids % 64).astype(np.uint64),
-            "valid": valid.astype(np.uint64),
-            "sentinel": np.where(member, np.uint64(0), np.uint64(1) << np.uint64(q)).astype(np.uint64),
-            "shifts": np.arange(q, dtype=np.uint64),
-            "word_masks": [(w, (ids // 64 == w) & valid) for w in range(n_words)],
-        }
-        object.__setattr__(self, "_cache", cache)
+
+@dataclass(frozen=True, eq=False)
+class Canonicalizer:
+    """Tables of the canonical form in a :class:`BitLayout` where each member's facts are one block.
+
+    Member ``j`` of class ``c`` has its ``q_c`` facts at bits ``shift[c, j] .. shift[c, j] + q_c - 1``
+    of word ``word[c, j]``; its code is ``(s[word] >> shift) & (2^q_c - 1)``. Classes are padded to
+    ``m`` members; padding members have code mask 0 and the sentinel ``2^63`` (sorted last).
+
+    Attributes:
+      layout: the bit layout the search uses.
+      word, shift: ``[C, m]`` block word and bit offset of each member.
+      code_mask: ``uint64[C, m]`` ``2^q_c - 1`` for members, 0 for padding.
+      sentinel: ``uint64[C, m]`` 0 for members, ``2^63`` for padding.
+      keep: ``uint64[W]`` bits outside every block.
+      word_select: per word ``w``, the ``[C, m]`` members whose block lies in ``w``.
+    """
+
+    layout: BitLayout
+    word: np.ndarray
+    shift: np.ndarray
+    code_mask: np.ndarray
+    sentinel: np.ndarray
+    keep: np.ndarray
+    word_select: tuple[tuple[int, np.ndarray], ...]
+
+
+def symmetric_layout(task: GroundedTask, sym: Symmetry) -> Canonicalizer:
+    """Place each class member's facts in one block (never across a word) and build the tables."""
+    n_classes = len(sym.classes)
+    m = max(len(c) for c in sym.classes)
+    position = np.full(task.n_facts, -1, dtype=np.int64)
+    word = np.zeros((n_classes, m), dtype=np.int64)
+    shift = np.zeros((n_classes, m), dtype=np.uint64)
+    code_mask = np.zeros((n_classes, m), dtype=np.uint64)
+    sentinel = np.full((n_classes, m), np.uint64(1) << np.uint64(63), dtype=np.uint64)
+    bit = 0
+    for c, slot in enumerate(sym.slots):
+        members, q = slot.shape
+        for j in range(members):
+            if bit % 64 + q > 64:
+                bit += 64 - bit % 64
+            position[slot[j]] = bit + np.arange(q)
+            word[c, j], shift[c, j] = bit // 64, bit % 64
+            code_mask[c, j] = (1 << q) - 1
+            sentinel[c, j] = 0
+            bit += q
+    block_bits = bit
+    for i in np.flatnonzero(position < 0).tolist():
+        position[i] = bit
+        bit += 1
+    layout = make_layout(task, position, n_bits=bit)
+    block_mask = 0
+    for p in position.tolist():
+        if p < block_bits:
+            block_mask |= 1 << p
+    keep = ~int_to_words(block_mask, layout.n_words)
+    word_select = tuple(
+        (w, (word == w) & (code_mask > 0)) for w in range(layout.n_words) if ((word == w) & (code_mask > 0)).any()
+    )
+    return Canonicalizer(layout, word, shift, code_mask, sentinel, keep, word_select)
 
 
 def _schema_constants(task: GroundedTask) -> set[str]:
@@ -139,23 +179,19 @@ def find_symmetry(task: GroundedTask, start: int) -> Symmetry | None:
         if len(first) > 62:
             return None
         slots.append(np.asarray(rows, dtype=np.int64))
-    return Symmetry(tuple(tuple(c) for c in classes), tuple(slots), task.words(mask))
+    return Symmetry(tuple(tuple(c) for c in classes), tuple(slots))
 
 
-def canonicalize(sym: Symmetry, states: np.ndarray) -> np.ndarray:
-    """Canonical representatives of ``states: uint64[N, W]`` (see the module docstring)."""
-    c = sym._cache
+def canonicalize(canon: Canonicalizer, states: np.ndarray) -> np.ndarray:
+    """Canonical representatives of ``states: uint64[N, W]`` (in ``canon.layout``; see the module docstring)."""
     n = states.shape[0]
-    gathered = states[:, c["words"]] if states.shape[1] > 1 else states[:, 0][:, None, None, None]
-    fact_bits = (gathered >> c["bits"]) & c["valid"]  # [N, C, m, q]
-    codes = (fact_bits << c["shifts"]).sum(axis=3, dtype=np.uint64) | c["sentinel"]  # [N, C, m]
-    codes.sort(axis=2)  # canonical order of each class's member codes; sentinels last
-    placed = (((codes[..., None] >> c["shifts"]) & c["valid"]) << c["bits"])  # [N, C, m, q]
-    out = states & c["keep"]
-    if states.shape[1] == 1:
-        out[:, 0] |= placed.reshape(n, -1).sum(axis=1, dtype=np.uint64)  # distinct bits: sum == or
+    codes = ((states[:, canon.word] >> canon.shift) & canon.code_mask) | canon.sentinel  # [N, C, m]
+    codes.sort(axis=2)  # each class's member codes in canonical order, padding last
+    placed = (codes & canon.code_mask) << canon.shift  # [N, C, m]: disjoint bits, so sum == or
+    out = states & canon.keep
+    if len(canon.word_select) == 1 and canon.layout.n_words == 1:
+        out[:, 0] |= placed.reshape(n, -1).sum(axis=1, dtype=np.uint64)
     else:
-        for w, mask in c["word_masks"]:
-            if mask.any():
-                out[:, w] |= (placed * mask).reshape(n, -1).sum(axis=1, dtype=np.uint64)
+        for w, sel in canon.word_select:
+            out[:, w] |= placed[:, sel].sum(axis=1, dtype=np.uint64)
     return out
