@@ -128,13 +128,13 @@ def baseline_all_shortest(domain, problem):
 # --------------------------------------------------------------------------- timing
 
 
-def median_ms(fn, repeats):
+def median_ms(fn, repeats, clock=time.perf_counter):
     times = []
     out = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         out = fn()
-        times.append((time.perf_counter() - t0) * 1e3)
+        times.append((clock() - t0) * 1e3)
     return statistics.median(times), min(times), out
 
 
@@ -163,7 +163,8 @@ def main(argv=None) -> int:
           f"python {info['python']}, numpy {info['numpy']}, load {info['load_average_1_5_15']}")
     domain = load_domain(configs_dir() / "domains" / "set_table.pddl")
     rows = []
-    header = f"{'problem':20s} {'L':>3s} {'count':>6s} {'states':>7s} {'search+1k':>10s} {'+ground':>9s} {'baseline':>10s} {'ratio':>7s}"
+    header = (f"{'problem':18s} {'L':>3s} {'count':>6s} {'states':>6s} {'no-sym':>6s} {'search+1k':>10s} {'(cpu)':>8s} "
+              f"{'+ground':>9s} {'baseline':>10s} {'ratio':>7s}")
     print(header)
     for name in args.problems:
         problem = load_problem(configs_dir() / "problems" / f"{name}.pddl", domain)
@@ -180,6 +181,7 @@ def main(argv=None) -> int:
         ours()  # warm-up (imports, caches)
         t_search, t_search_min, (result, first) = median_ms(ours, args.repeats)
         t_total, t_total_min, _ = median_ms(ours_with_grounding, args.repeats)
+        t_cpu, _, _ = median_ms(ours, args.repeats, clock=time.process_time)
         t_ground, _, _ = median_ms(lambda: ground(domain, problem), args.repeats)
         t_base, t_base_min, (length, paths) = median_ms(lambda: baseline_all_shortest(domain, problem), args.baseline_repeats)
         assert length == result.length and len(paths) == result.count, (name, length, len(paths), result.count)
@@ -196,6 +198,7 @@ def main(argv=None) -> int:
             "states_settled_without_symmetry": r2[0].n_settled,
             "lgpjax_search_count_enumerate_ms_median": t_search,
             "lgpjax_search_count_enumerate_ms_min": t_search_min,
+            "lgpjax_search_count_enumerate_cpu_ms_median": t_cpu,
             "lgpjax_without_symmetry_ms_median": no_sym,
             "lgpjax_ground_ms_median": t_ground,
             "lgpjax_ground_search_count_enumerate_ms_median": t_total,
@@ -206,9 +209,11 @@ def main(argv=None) -> int:
             "meets_10ms_target": t_search < TARGET_MS,
         }
         rows.append(row)
-        print(f"{name:20s} {result.length:3d} {result.count:6d} {result.n_settled:7d} {t_search:8.2f}ms "
-              f"{t_total:7.2f}ms {t_base:8.1f}ms {ratio:6.1f}x")
-    print("search+1k: search + exact count + first skeletons (grounded task); +ground: from the parsed problem;")
+        print(f"{name:18s} {result.length:3d} {result.count:6d} {result.n_settled:6d} {r2[0].n_settled:6d} "
+              f"{t_search:8.2f}ms {t_cpu:6.2f}ms {t_total:7.2f}ms {t_base:8.1f}ms {ratio:6.1f}x")
+    print("states: orbits settled (symmetry reduction), no-sym: states settled without it;")
+    print("search+1k: wall median of search + exact count + first skeletons (grounded task), (cpu): its process-time median;")
+    print("+ground: the same from the parsed problem (grounding included);")
     print("baseline: frozenset BFS enumerating all shortest paths, from the parsed problem; ratio = baseline / +ground.")
     print(f"target: < {TARGET_MS} ms for search+1k on the 7-object problem (medians).")
     date = _dt.date.today().isoformat()

@@ -10,7 +10,7 @@ import pytest
 from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.human_model import (
-    CHAIN, CHAIN_JOINTS, URDF_FIXED_KEYS, forward_kinematics_numpy, make_body, offset_vector,
+    CHAIN, CHAIN_JOINTS, forward_kinematics_numpy, make_body, offset_vector,
     rotation_to_quat_xyzw, standing_base_height,
 )
 from lgpjax.data.mjcf import human_mjcf, room_mjcf
@@ -62,8 +62,7 @@ def test_make_body_is_seeded_complete_and_plausible(body):
     assert again.offsets == body.offsets
     assert set(body.offsets) == set(fmt.FIXED_KEYS)
     assert standing_base_height(body.offsets) == pytest.approx(0.49 * 1.72)
-    # offsets the humoro URDF lacks are zero; left / right mirrored
-    assert all(v == 0.0 for k, v in body.offsets.items() if k not in URDF_FIXED_KEYS)
+    # left / right mirrored
     assert body.offsets["lShoulderTransX"] == -body.offsets["rShoulderTransX"] > 0.1
     other = make_body(np.random.default_rng(4), 1.72)
     assert other.offsets != body.offsets

@@ -342,7 +342,7 @@ def test_pelvis_path_objects_and_facts_against_direct_geometry(written):
     frames = sample_frames(0, T - 1)
     p = pelvis_xy(rec, frames)
     # direct: base (x, y) + pelvis offset (ox, oy) rotated by the base yaw
-    ox, oy = offsets()["pelvisTransX"], offsets()["pelvisTransY"]
+    ox, oy = offsets().get("pelvisTransX", 0.0), offsets().get("pelvisTransY", 0.0)
     yaw = arrays.human[frames, 5]
     expected = arrays.human[frames, :2] + np.stack(
         [np.cos(yaw) * ox - np.sin(yaw) * oy, np.sin(yaw) * ox + np.cos(yaw) * oy], axis=1)

@@ -397,3 +397,23 @@ def test_skeleton_array_and_cap(domain):
     names = [tuple(result.task.actions[a] for a in row) for row in arr]
     assert names == list(result.skeletons(5))
     assert list(result.skeletons(0)) == []
+
+
+def test_multi_word_states_with_symmetry(domain):
+    """Over 64 facts (two uint64 words): 70 static marks (one class of 70 interchangeable numbers) plus set-table."""
+    text = (DOMAINS / "set_table.pddl").read_text()
+    text = text.replace("(:types location object)", "(:types location object num)")
+    text = text.replace("(human-carry ?x - object)", "(human-carry ?x - object)\n    (mark ?n - num)")
+    big = parse_domain(text)
+    nums = {f"n{i:02d}": "num" for i in range(70)}
+    base = set_table_problem(domain, 3, at="big_shelf")
+    init = set(base.init) | {("mark", n) for n in nums}
+    objects = {o: t for o, t in base.objects.items() if t == "object" and o in {n for n, _ in SHELVES[:3]}}
+    problem = make_problem(big, {**objects, **nums}, init, base.goal_pos)
+    task = ground(big, problem)
+    assert task.n_words == 2
+    expected = reference_walk_count(big, problem, 12)
+    for symmetry in (True, False):
+        result = search(task, symmetry=symmetry)
+        assert (result.length, result.count) == expected == (11, 2)
+        assert len(set(result.skeletons())) == 2

@@ -48,7 +48,9 @@ GAZE_DATASET = "gaze"
 GAZE_COLUMNS = 6  # columns 2:5 gaze point (x, y, z), last column confidence
 GAZE_POINT = slice(2, 5)
 
-# Kinematic chain of the human model: (joint, parent). Each joint rotates X then Y then Z.
+# Kinematic chain of the human model (humoro's human.urdf): (joint, parent); parent None = the
+# base frame (after baseRotZ). The hips hang from the base, not from the pelvis joint. Each joint
+# is a fixed translation in its parent's frame, then rotations about local X, then Y, then Z.
 JOINT_PARENTS: tuple[tuple[str, str | None], ...] = (
     ("pelvis", None),
     ("torso", "pelvis"),
@@ -62,11 +64,11 @@ JOINT_PARENTS: tuple[tuple[str, str | None], ...] = (
     ("rShoulder", "rinnerShoulder"),
     ("rElbow", "rShoulder"),
     ("rWrist", "rElbow"),
-    ("lHip", "pelvis"),
+    ("lHip", None),
     ("lKnee", "lHip"),
     ("lAnkle", "lKnee"),
     ("lToe", "lAnkle"),
-    ("rHip", "pelvis"),
+    ("rHip", None),
     ("rKnee", "rHip"),
     ("rAnkle", "rKnee"),
     ("rToe", "rAnkle"),
@@ -79,9 +81,17 @@ HUMAN_COLUMNS: tuple[str, ...] = BASE_COLUMNS + tuple(
     f"{j}Rot{a}" for j in JOINTS for a in "XYZ"
 )
 assert len(HUMAN_COLUMNS) == 66
-# Fixed offsets: translation of each joint's origin in its parent's frame (the
-# pelvis offset is relative to the base), metres.
-FIXED_KEYS: tuple[str, ...] = tuple(f"{j}Trans{a}" for j in JOINTS for a in "XYZ")
+# Fixed offsets (``keys_fixed``): translation of a joint's origin in its parent's frame, metres.
+# Only these axes exist as prismatic joints in humoro's human.urdf; the others are zero.
+OFFSET_AXES: dict[str, str] = {
+    "pelvis": "Z", "torso": "XYZ", "neck": "Z", "head": "YZ",
+    "linnerShoulder": "XYZ", "lShoulder": "X", "lElbow": "X", "lWrist": "XYZ",
+    "rinnerShoulder": "XYZ", "rShoulder": "X", "rElbow": "X", "rWrist": "XYZ",
+    "lHip": "X", "lKnee": "Z", "lAnkle": "XYZ", "lToe": "YZ",
+    "rHip": "X", "rKnee": "Z", "rAnkle": "XYZ", "rToe": "YZ",
+}
+FIXED_KEYS: tuple[str, ...] = tuple(f"{j}Trans{a}" for j in JOINTS for a in OFFSET_AXES[j])
+assert len(FIXED_KEYS) == 37
 
 # Bodies of the object files (scene.xml names). Locations map to planner names via
 # lgpjax.scene.BODY_TO_LOCATION.

@@ -11,16 +11,14 @@ The chain follows the human URDF of MoGaze's playback library (humoro,
 
   ``T_j = T_parent · Trans(o_j) · Rx(a) · Ry(b) · Rz(c)``;
 
-* parents as in the URDF. Note: the hips hang from the *base* frame, not from
-  the pelvis joint (``lgpjax.data.format.JOINT_PARENTS`` lists ``pelvis``);
-  :data:`CHAIN` uses the URDF's parents.
+* parents as in the URDF (``lgpjax.data.format.JOINT_PARENTS``): the hips hang
+  from the *base* frame, not from the pelvis joint.
 * body axes at zero angles: x = the person's left, y = backwards, z = up
   (left arm along +x, right arm along -x, legs along -z, toes towards -y).
   A person walking in world direction ``theta`` has ``baseRotZ = theta + pi/2``.
 
-Only some offsets exist in the URDF (:data:`URDF_OFFSET_AXES`); the others are
-zero. :func:`make_body` still fills every key of ``FIXED_KEYS`` so that the
-shared :class:`~lgpjax.data.records.BodyParams` is complete.
+Only some offsets exist in the URDF (``format.OFFSET_AXES``, 37 keys =
+``format.FIXED_KEYS``); the others are zero by construction.
 """
 
 from __future__ import annotations
@@ -30,46 +28,14 @@ import math
 import numpy as np
 
 from lgpjax.data.errors import DataError
-from lgpjax.data.format import FIXED_KEYS, HUMAN_COLUMNS
+from lgpjax.data.format import FIXED_KEYS, HUMAN_COLUMNS, JOINT_PARENTS
 from lgpjax.data.records import BodyParams
 
 # (joint, parent); parent None = the base frame (after baseRotZ). Order = column order.
-CHAIN: tuple[tuple[str, str | None], ...] = (
-    ("pelvis", None),
-    ("torso", "pelvis"),
-    ("neck", "torso"),
-    ("head", "neck"),
-    ("linnerShoulder", "torso"),
-    ("lShoulder", "linnerShoulder"),
-    ("lElbow", "lShoulder"),
-    ("lWrist", "lElbow"),
-    ("rinnerShoulder", "torso"),
-    ("rShoulder", "rinnerShoulder"),
-    ("rElbow", "rShoulder"),
-    ("rWrist", "rElbow"),
-    ("lHip", None),
-    ("lKnee", "lHip"),
-    ("lAnkle", "lKnee"),
-    ("lToe", "lAnkle"),
-    ("rHip", None),
-    ("rKnee", "rHip"),
-    ("rAnkle", "rKnee"),
-    ("rToe", "rAnkle"),
-)
+CHAIN: tuple[tuple[str, str | None], ...] = JOINT_PARENTS
 CHAIN_JOINTS: tuple[str, ...] = tuple(j for j, _ in CHAIN)
 PARENT: dict[str, str | None] = dict(CHAIN)
 
-# Offset axes that exist as prismatic joints in the humoro URDF.
-URDF_OFFSET_AXES: dict[str, str] = {
-    "pelvis": "Z", "torso": "XYZ", "neck": "Z", "head": "YZ",
-    "linnerShoulder": "XYZ", "lShoulder": "X", "lElbow": "X", "lWrist": "XYZ",
-    "rinnerShoulder": "XYZ", "rShoulder": "X", "rElbow": "X", "rWrist": "XYZ",
-    "lHip": "X", "lKnee": "Z", "lAnkle": "XYZ", "lToe": "YZ",
-    "rHip": "X", "rKnee": "Z", "rAnkle": "XYZ", "rToe": "YZ",
-}
-URDF_FIXED_KEYS: tuple[str, ...] = tuple(
-    f"{j}Trans{a}" for j in CHAIN_JOINTS for a in URDF_OFFSET_AXES[j]
-)
 
 # Hand point (where a carried object is held) in the right wrist frame: along the forearm (-x).
 RIGHT_HAND_POINT = np.array([-0.07, 0.0, 0.0])
@@ -109,8 +75,7 @@ def make_body(rng: np.random.Generator, height: float) -> BodyParams:
     Segment lengths are fractions of ``height`` (Drillis-Contini style tables),
     each scaled by a personal factor ``1 + 0.025 N(0, 1)`` (clipped to +-6 %),
     equal left and right. The standing base (hip) height is about ``0.49 height``
-    (0.80-0.90 m for 1.65-1.85 m). Every ``FIXED_KEYS`` entry is present;
-    offsets that the URDF lacks are 0.
+    (0.80-0.90 m for 1.65-1.85 m). Every ``FIXED_KEYS`` entry is present.
     """
     if not (1.2 <= height <= 2.2) or not math.isfinite(height):
         raise DataError(f"body height {height!r} m is outside the plausible range [1.2, 2.2]")

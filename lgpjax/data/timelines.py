@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from lgpjax.data import format as fmt
+from lgpjax.data.errors import DataError
 from lgpjax.data.records import Recording
 from lgpjax.scene import Scene
 
@@ -69,7 +70,7 @@ def object_positions(recording: Recording, names: tuple[str, ...] | list[str] | 
     names = tuple(fmt.MOVABLE_OBJECTS if names is None else names)
     missing = [n for n in names if n not in recording.objects]
     if missing:
-        raise KeyError(f"recording {recording.name} has no objects {missing}")
+        raise DataError(f"recording {recording.name} has no objects {missing}")
     pos = np.stack([recording.objects[n][:, :3] for n in names], axis=1)
     return pos if frames is None else pos[np.asarray(frames)]
 

@@ -121,8 +121,8 @@ class SolverOptions:
                 raise bad(name, value, "an integer >= 1")
         if self.dtype not in ("float64", "float32"):
             raise bad("dtype", self.dtype, "'float64' or 'float32'")
-        if self.hessian not in ("newton", "gauss_newton"):
-            raise bad("hessian", self.hessian, "'newton' or 'gauss_newton'")
+        if self.hessian not in ("exact", "newton", "gauss_newton"):
+            raise bad("hessian", self.hessian, "'exact', 'newton' or 'gauss_newton'")
         if self.block_size < 2 or self.step_multiple % self.block_size:
             raise bad("block_size", self.block_size, f">= 2 and a divisor of step_multiple={self.step_multiple}")
         if not self.tol > 0:
@@ -257,7 +257,8 @@ def _local_derivatives(res_fn, x, hessian: str):
         return jnp.sum(r**2), 2.0 * J.T @ r, 2.0 * J.T @ J
     phi = lambda y: jnp.sum(res_fn(y) ** 2)  # noqa: E731
     value, grad = jax.value_and_grad(phi)(x)
-    return value, grad, _psd_2x2(jax.hessian(phi)(x))
+    hess = jax.hessian(phi)(x)
+    return value, grad, _psd_2x2(hess) if hessian == "newton" else hess
 
 
 def newton_system(x: Array, st: SolverState, p: ProblemBatch, hessian: str):

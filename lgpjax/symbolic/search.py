@@ -22,7 +22,6 @@ lexicographic order of their action tuples.
 from __future__ import annotations
 
 import heapq
-import itertools
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -32,9 +31,10 @@ import numpy as np
 from lgpjax.symbolic.domain import Number
 from lgpjax.symbolic.errors import SymbolicError, UnknownActionError, UnreachableGoalError
 from lgpjax.symbolic.grounding import ActionName, GroundedTask, ground
-from lgpjax.symbolic.heuristic import goal_count_batch, max_goal_literals_per_action
+from lgpjax.symbolic.heuristic import _popcount64, max_goal_literals_per_action
+from lgpjax.symbolic.layout import BitLayout, make_layout
 from lgpjax.symbolic.problem import Fact, check_fact, make_problem
-from lgpjax.symbolic.symmetry import Symmetry, canonicalize, find_symmetry
+from lgpjax.symbolic.symmetry import Canonicalizer, canonicalize, find_symmetry, symmetric_layout
 
 SearchMode = Literal["bfs", "dijkstra"]
 State = int | Iterable[Iterable[str]]
@@ -107,27 +107,26 @@ class SearchResult:
             return
         chains, goals = self._chains()
         labelled: dict[tuple[int, ...], tuple] = {}
-        path: list[tuple] = []
+        prefixes: list[tuple] = [()]
         stack = [iter(chains.get(0, ()))]
         produced = 0
         while stack:
             step = next(stack[-1], None)
             if step is None:
                 stack.pop()
-                if path:
-                    path.pop()
+                prefixes.pop()
                 continue
             ids, c = step
             piece = labelled.get(ids)
             if piece is None:
                 piece = labelled[ids] = label(ids)
             if c in goals:
-                yield tuple(itertools.chain.from_iterable(path)) + piece
+                yield prefixes[-1] + piece
                 produced += 1
                 if max_n is not None and produced >= max_n:
                     return
                 continue
-            path.append(piece)
+            prefixes.append(prefixes[-1] + piece)
             stack.append(iter(chains[c]))
 
     def skeleton_ids(self, max_n: int | None = None) -> Iterator[tuple[int, ...]]:
@@ -155,20 +154,36 @@ def _keys(states: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(states).view(np.dtype((np.void, 8 * states.shape[1]))).ravel()
 
 
-def _applicable(task: GroundedTask, states: np.ndarray) -> np.ndarray:
+def _unique(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(sorted distinct keys, index of each one's first occurrence, inverse)`` like ``np.unique``."""
+    order = np.argsort(keys, kind="stable")
+    sk = keys[order]
+    flag = np.empty(len(sk), dtype=bool)
+    flag[:1] = True
+    flag[1:] = sk[1:] != sk[:-1]
+    inverse = np.empty(len(sk), dtype=np.int64)
+    inverse[order] = np.cumsum(flag) - 1
+    return sk[flag], order[flag], inverse
+
+
+def _merge_sorted(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Sorted union of two sorted, disjoint key arrays (a stable sort of two runs is a merge)."""
+    return np.sort(np.concatenate([a, b]), kind="stable")
+
+
+def _applicable(layout: BitLayout, states: np.ndarray) -> np.ndarray:
     """``bool[N, A]``: action ``a`` applicable in state ``n``."""
-    if task.n_words == 1:
+    if layout.n_words == 1:
         s = states[:, 0][:, None]
-        pre = task.pre_pos[:, 0][None, :]
-        return ((s & pre) == pre) & ((s & task.pre_neg[:, 0][None, :]) == 0)
+        pre = layout.pre_pos[:, 0][None, :]
+        return ((s & pre) == pre) & ((s & layout.pre_neg[:, 0][None, :]) == 0)
     s = states[:, None, :]
-    pre = task.pre_pos[None]
-    return np.all((s & pre) == pre, axis=-1) & np.all((s & task.pre_neg[None]) == 0, axis=-1)
+    pre = layout.pre_pos[None]
+    return np.all((s & pre) == pre, axis=-1) & np.all((s & layout.pre_neg[None]) == 0, axis=-1)
 
 
-def _goal_mask(task: GroundedTask, states: np.ndarray) -> np.ndarray:
-    gp = task.words(task.goal_pos)[None, :]
-    gn = task.words(task.goal_neg)[None, :]
+def _goal_mask(layout: BitLayout, states: np.ndarray) -> np.ndarray:
+    gp, gn = layout.goal_pos[None, :], layout.goal_neg[None, :]
     return np.all((states & gp) == gp, axis=1) & np.all((states & gn) == 0, axis=1)
 
 
@@ -210,7 +225,9 @@ def search(
     if any(c <= 0 for c in step_costs):
         raise SymbolicError("Dijkstra needs positive action durations")
     sym = find_symmetry(task, s0) if symmetry else None
-    graph = _layered_search(task, s0, step_costs, heuristic, sym)
+    canon = symmetric_layout(task, sym) if sym is not None else None
+    layout = canon.layout if canon is not None else make_layout(task)
+    graph = _layered_search(task, layout, s0, step_costs, heuristic, canon)
     parent, action, child = _prune_to_goals(graph.edges, graph.goal_nodes, graph.n_nodes)
     count = _count_paths(parent, child, graph.goal_nodes, graph.n_nodes)
     result = SearchResult(
@@ -226,8 +243,8 @@ def search(
         dag_child=child,
         goal_nodes=graph.goal_nodes,
     )
-    if sym is not None:
-        _unfold_orbits(result, graph, parent, child, step_costs, sym)
+    if canon is not None:
+        _unfold_orbits(result, graph, child, step_costs, canon)
     return result
 
 
@@ -245,7 +262,7 @@ class _Graph:
 
 
 def _layered_search(
-    task: GroundedTask, s0: int, step_costs: list, heuristic: bool, sym: Symmetry | None
+    task: GroundedTask, layout: BitLayout, s0: int, step_costs: list, heuristic: bool, canon: Canonicalizer | None
 ) -> _Graph:
     n_actions = task.n_actions
     distinct = sorted(set(step_costs))
@@ -257,12 +274,13 @@ def _layered_search(
         """``ceil(h(s) / m)`` per state (in actions); zeros without the heuristic."""
         if not heuristic:
             return np.zeros(len(states), dtype=np.int64)
-        return -(-goal_count_batch(task, states) // m)
+        missing = _popcount64(layout.goal_pos[None, :] & ~states) + _popcount64(layout.goal_neg[None, :] & states)
+        return -(-missing.sum(axis=1) // m)
 
-    not_delete = ~task.delete
-    start_words = task.words(s0)[None, :]
-    if sym is not None:
-        start_words = canonicalize(sym, start_words)
+    not_delete, add = layout.not_delete, layout.add
+    start_words = layout.encode(s0)[None, :]
+    if canon is not None:
+        start_words = canonicalize(canon, start_words)
     sorted_keys = _keys(start_words).copy()
     key_blocks = [sorted_keys.copy()]
     g_blocks: list = [[0]]
@@ -275,12 +293,12 @@ def _layered_search(
     def expand(states: np.ndarray, ids: np.ndarray, g: Number, n: int) -> None:
         if n_actions == 0 or len(states) == 0:
             return
-        i, a = np.nonzero(_applicable(task, states))
+        i, a = np.nonzero(_applicable(layout, states))
         if len(i) == 0:
             return
-        succ = (states[i] & not_delete[a]) | task.add[a]
-        if sym is not None:
-            succ = canonicalize(sym, succ)
+        succ = (states[i] & not_delete[a]) | add[a]
+        if canon is not None:
+            succ = canonicalize(canon, succ)
         parents = ids[i]
         for gi, c in enumerate(distinct):
             sel = group_of[a] == gi if len(distinct) > 1 else slice(None)
@@ -289,9 +307,12 @@ def _layered_search(
             s_sel, p_sel, a_sel = succ[sel], parents[sel], a[sel]
             g2 = g + c
             # f = g2 + h(child): one bucket per distinct key
-            lb = lower_bounds(s_sel)
-            values = np.unique(lb)
-            for hv in values.tolist():
+            if heuristic:
+                lb = lower_bounds(s_sel)
+                values = np.unique(lb).tolist()
+            else:
+                lb, values = None, [0]
+            for hv in values:
                 pick = lb == hv if len(values) > 1 else slice(None)
                 key = (g2 + hv * h_unit, g2, n + 1)
                 if key not in buckets:
@@ -301,7 +322,7 @@ def _layered_search(
 
     goal_nodes = np.zeros(0, dtype=np.int64)
     final_key: tuple | None = None
-    if _goal_mask(task, start_words)[0]:
+    if _goal_mask(layout, start_words)[0]:
         final_key = (0, 0, 0)
         goal_nodes = np.zeros(1, dtype=np.int64)
     else:
@@ -320,16 +341,16 @@ def _layered_search(
             succ, par, act, k = succ[fresh], par[fresh], act[fresh], k[fresh]
         if len(k) == 0:
             continue
-        uniq, first, inverse = np.unique(k, return_index=True, return_inverse=True)
+        uniq, first, inverse = _unique(k)
         new_ids = np.arange(n_nodes, n_nodes + len(uniq), dtype=np.int64)
-        edges.append((par, act, new_ids[inverse.ravel()]))
+        edges.append((par, act, inverse + n_nodes))
         new_states = succ[first]
-        sorted_keys = np.insert(sorted_keys, np.searchsorted(sorted_keys, uniq), uniq)
+        sorted_keys = _merge_sorted(sorted_keys, uniq)
         key_blocks.append(uniq)
         g_blocks.append([key[1]] * len(uniq))
         n_blocks.append(np.full(len(uniq), key[2], dtype=np.int64))
         n_nodes += len(uniq)
-        at_goal = _goal_mask(task, new_states)
+        at_goal = _goal_mask(layout, new_states)
         if at_goal.any():
             final_key = key
             goal_nodes = new_ids[at_goal]
@@ -352,7 +373,7 @@ def _layered_search(
 
 
 def _unfold_orbits(
-    result: SearchResult, graph: _Graph, parent: np.ndarray, child: np.ndarray, step_costs: list, sym: Symmetry
+    result: SearchResult, graph: _Graph, child: np.ndarray, step_costs: list, canon: Canonicalizer
 ) -> None:
     """Replace the orbit DAG in ``result`` by the DAG of real states (needed to name skeletons).
 
@@ -360,7 +381,7 @@ def _unfold_orbits(
     ``g([t]) = g([s]) + c_a`` and ``n([t]) = n([s]) + 1``. Walking depth by depth from ``s0`` and keeping
     the successors whose orbit passes this test gives exactly the states and edges of the real DAG.
     """
-    task = result.task
+    layout = canon.layout
     useful = np.zeros(graph.n_nodes, dtype=bool)
     useful[0] = True
     useful[child] = True
@@ -369,28 +390,28 @@ def _unfold_orbits(
     exact_int = all(isinstance(g, int) for g in graph.node_g) and all(isinstance(c, int) for c in step_costs)
     node_g = np.asarray(graph.node_g, dtype=np.int64 if exact_int else object)
     cost = np.asarray(step_costs, dtype=np.int64 if exact_int else object)
-    not_delete = ~task.delete
-    frontier = task.words(result.start)[None, :]
+    not_delete, add = layout.not_delete, layout.add
+    frontier = layout.encode(result.start)[None, :]
     frontier_ids = np.zeros(1, dtype=np.int64)
     frontier_orbit = np.zeros(1, dtype=np.int64)
     n_real = 1
     parents, actions, children = [], [], []
     goal_nodes = np.zeros(1, dtype=np.int64)
     for depth in range(1, result.length + 1):
-        i, a = np.nonzero(_applicable(task, frontier))
-        succ = (frontier[i] & not_delete[a]) | task.add[a]
-        k = _keys(canonicalize(sym, succ))
+        i, a = np.nonzero(_applicable(layout, frontier))
+        succ = (frontier[i] & not_delete[a]) | add[a]
+        k = _keys(canonicalize(canon, succ))
         pos = np.minimum(np.searchsorted(orbit_keys, k), len(orbit_keys) - 1)
         hit = orbit_keys[pos] == k
         orbit = np.where(hit, order[pos], 0)
         ok = hit & useful[orbit] & (graph.node_n[orbit] == depth)
         ok &= node_g[orbit] == node_g[frontier_orbit[i]] + cost[a]
         i, a, succ, orbit = i[ok], a[ok], succ[ok], orbit[ok]
-        uniq, first, inverse = np.unique(_keys(succ), return_index=True, return_inverse=True)
+        uniq, first, inverse = _unique(_keys(succ))
         new_ids = np.arange(n_real, n_real + len(uniq), dtype=np.int64)
         parents.append(frontier_ids[i])
         actions.append(a)
-        children.append(new_ids[inverse.ravel()])
+        children.append(inverse + n_real)
         frontier, frontier_ids, frontier_orbit = succ[first], new_ids, orbit[first]
         n_real += len(uniq)
         goal_nodes = new_ids
