@@ -417,3 +417,45 @@ def test_multi_word_states_with_symmetry(domain):
         result = search(task, symmetry=symmetry)
         assert (result.length, result.count) == expected == (11, 2)
         assert len(set(result.skeletons())) == 2
+
+
+def reference_bfs_paths(domain, problem):
+    """Every shortest path by a frozenset BFS that keeps all shortest-path parents (no bit masks, no symmetry)."""
+    actions = reference_actions(domain, problem)
+    start = frozenset(problem.init)
+    depth, parents, layer, goals, d = {start: 0}, {start: []}, [start], [], 0
+    while layer and not goals:
+        d += 1
+        nxt = []
+        for s in layer:
+            for act in actions:
+                t = reference_step(s, act)
+                if t is None:
+                    continue
+                if t not in depth:
+                    depth[t], parents[t] = d, [(s, act[0])]
+                    nxt.append(t)
+                elif depth[t] == d:
+                    parents[t].append((s, act[0]))
+        goals = [t for t in nxt if reference_is_goal(problem, t)]
+        layer = nxt
+    paths = []
+
+    def back(state, suffix):
+        if state == start:
+            paths.append(tuple(reversed(suffix)))
+        for p, name in parents[state]:
+            back(p, suffix + [name])
+
+    for g in goals:
+        back(g, [])
+    return d, sorted(paths)
+
+
+@pytest.mark.parametrize("k, at, human", [(4, None, ()), (5, "big_shelf", ("cup_red", "plate_red"))])
+def test_skeleton_lists_equal_reference_bfs(domain, k, at, human):
+    problem = set_table_problem(domain, k, at=at, human=human)
+    length, paths = reference_bfs_paths(domain, problem)
+    result = search(ground(domain, problem))
+    assert result.length == length
+    assert list(result.skeletons()) == paths  # same skeletons, same (lexicographic) order
