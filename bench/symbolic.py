@@ -164,7 +164,7 @@ def main(argv=None) -> int:
     domain = load_domain(configs_dir() / "domains" / "set_table.pddl")
     rows = []
     header = (f"{'problem':18s} {'L':>3s} {'count':>6s} {'states':>6s} {'no-sym':>6s} {'search+1k':>10s} {'(cpu)':>8s} "
-              f"{'+ground':>9s} {'baseline':>10s} {'ratio':>7s}")
+              f"{'forced':>8s} {'+ground':>9s} {'baseline':>10s} {'ratio':>7s}")
     print(header)
     for name in args.problems:
         problem = load_problem(configs_dir() / "problems" / f"{name}.pddl", domain)
@@ -187,7 +187,9 @@ def main(argv=None) -> int:
         assert length == result.length and len(paths) == result.count, (name, length, len(paths), result.count)
         assert paths[: args.first] == first, f"{name}: first skeletons differ from the baseline"
         no_sym, _, r2 = median_ms(lambda: (lambda r: (r, list(r.skeletons(args.first))))(search(task, symmetry=False)), max(3, args.repeats // 4))
-        assert r2[0].count == result.count
+        with_sym, _, r3 = median_ms(lambda: (lambda r: (r, list(r.skeletons(args.first))))(search(task, symmetry=True)), max(3, args.repeats // 4))
+        assert r2[0].count == r3[0].count == result.count and r2[1] == r3[1] == first
+        t_other = with_sym if not result.symmetry_classes else no_sym
         ratio = t_base / t_total
         row = {
             "problem": name,
@@ -199,7 +201,10 @@ def main(argv=None) -> int:
             "lgpjax_search_count_enumerate_ms_median": t_search,
             "lgpjax_search_count_enumerate_ms_min": t_search_min,
             "lgpjax_search_count_enumerate_cpu_ms_median": t_cpu,
+            "symmetry_used": bool(result.symmetry_classes),
+            "symmetry_classes": [list(c) for c in result.symmetry_classes],
             "lgpjax_without_symmetry_ms_median": no_sym,
+            "lgpjax_with_symmetry_forced_ms_median": with_sym,
             "lgpjax_ground_ms_median": t_ground,
             "lgpjax_ground_search_count_enumerate_ms_median": t_total,
             "lgpjax_ground_search_count_enumerate_ms_min": t_total_min,
@@ -210,8 +215,9 @@ def main(argv=None) -> int:
         }
         rows.append(row)
         print(f"{name:18s} {result.length:3d} {result.count:6d} {result.n_settled:6d} {r2[0].n_settled:6d} "
-              f"{t_search:8.2f}ms {t_cpu:6.2f}ms {t_total:7.2f}ms {t_base:8.1f}ms {ratio:6.1f}x")
-    print("states: orbits settled (symmetry reduction), no-sym: states settled without it;")
+              f"{t_search:8.2f}ms {t_cpu:6.2f}ms {t_other:6.2f}ms {t_total:7.2f}ms {t_base:8.1f}ms {ratio:6.1f}x")
+    print("states: states (orbits where the symmetry reduction is used) settled, no-sym: states settled without it;")
+    print("forced: wall median with the other choice of symmetry (on where auto left it off and vice versa);")
     print("search+1k: wall median of search + exact count + first skeletons (grounded task), (cpu): its process-time median;")
     print("+ground: the same from the parsed problem (grounding included);")
     print("baseline: frozenset BFS enumerating all shortest paths, from the parsed problem; ratio = baseline / +ground.")

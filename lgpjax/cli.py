@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "lgpjax.symbolic.cli",
     "lgpjax.nlp.cli",
     "lgpjax.data.cli",
+    "lgpjax.lgp.cli",
 )
 
 
@@ -61,6 +62,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = " ".join(str(error).split("\n"))
         print(f"lgpjax {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("lgpjax: interrupted", file=sys.stderr)
         return 130

@@ -210,6 +210,15 @@ def test_float32_agrees_with_float64():
         assert b.cost == pytest.approx(a.cost, rel=1e-2)
 
 
+@pytest.mark.parametrize("hessian", ["newton", "gauss_newton"])
+def test_other_hessian_models_reach_the_same_solution(hessian):
+    prob = corridor_problem(T=40)
+    (a,) = solve_problems([prob], OPTS)
+    (b,) = solve_problems([prob], dataclasses.replace(OPTS, hessian=hessian, outer_iterations=30))
+    assert b.feasible
+    assert b.cost == pytest.approx(a.cost, rel=2e-3)
+
+
 def test_padded_steps_do_not_change_the_solution():
     prob = corridor_problem(T=40)
     (a,) = solve_problems([prob], OPTS)
@@ -220,7 +229,7 @@ def test_padded_steps_do_not_change_the_solution():
 
 @pytest.mark.parametrize(
     "field, value",
-    [("dtype", "float16"), ("block_size", 3), ("block_size", 1), ("hessian", "bfgs"), ("tol", 0.0), ("outer_iterations", 0)],
+    [("dtype", "float16"), ("block_size", 3), ("violation_target", 2.0), ("block_size", 1), ("hessian", "bfgs"), ("tol", 0.0), ("outer_iterations", 0)],
 )
 def test_bad_options_are_config_errors(field, value):
     with pytest.raises(ConfigError, match=field):

@@ -459,3 +459,17 @@ def test_skeleton_lists_equal_reference_bfs(domain, k, at, human):
     result = search(ground(domain, problem))
     assert result.length == length
     assert list(result.skeletons()) == paths  # same skeletons, same (lexicographic) order
+
+
+def test_symmetric_start_in_an_asymmetric_task(domain):
+    """The task is grounded from an init where the cups differ; a later start makes them interchangeable."""
+    objs = {"cup_red": "object", "cup_green": "object", "plate_red": "object"}
+    goal = {("on", o, "table") for o in objs} | {("agent-at", "table")}
+    init = {("agent-free",), ("on", "cup_red", "small_shelf"), ("on", "cup_green", "big_shelf"), ("on", "plate_red", "big_shelf")}
+    task = ground(domain, make_problem(domain, objs, init, goal))
+    start = {("agent-free",), ("agent-at", "table"), ("on", "cup_red", "small_shelf"), ("on", "cup_green", "small_shelf"), ("on", "plate_red", "big_shelf")}
+    expected = reference_walk_count(domain, make_problem(domain, objs, start, goal), 12)
+    for symmetry in (True, False):
+        result = search(task, start=start, symmetry=symmetry)
+        assert (result.length, result.count) == expected == (12, 6)
+        assert len(set(result.skeletons())) == 6

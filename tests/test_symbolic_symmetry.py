@@ -89,3 +89,15 @@ def test_canonical_form_is_a_complete_orbit_invariant(task):
             assert seen[form(s)] == sig  # same canonical form only within one orbit
         seen[form(s)] = sig
     assert len(seen) > 100
+
+
+def test_auto_symmetry_depends_on_group_order(task):
+    from lgpjax.symbolic import search
+
+    big = search(task)
+    assert big.symmetry_classes and big.n_settled < 2000  # 144 symmetries: orbit search
+    assert big.n_dag_nodes == search(task, symmetry=False).n_dag_nodes  # same real DAG
+    domain = task.domain
+    small = ground(domain, load_problem(configs_dir() / "problems" / "set_table_4.pddl", domain))
+    assert search(small).symmetry_classes == ()  # 4 symmetries: plain search
+    assert search(small, symmetry=True).symmetry_classes != ()

@@ -10,10 +10,15 @@ For one problem (``vmap`` batches them), the inner loop minimises the merit
 * the temporal residuals (acceleration, velocity; linear) contribute their exact
   ``2 J^T J`` on windows of three steps;
 * the per-step terms (obstacle potential, inequality) and per-waypoint equalities are
-  functions of one step ``x_s`` each; their 2x2 Hessian is either the Gauss-Newton
-  ``2 J^T J`` (``hessian="gauss_newton"``) or the exact Hessian projected onto the PSD
-  cone (``hessian="newton"``, default: it keeps the constraint curvature
-  ``(lam + mu h) grad^2 h`` that plain Gauss-Newton drops and converges in far fewer steps).
+  functions of one step ``x_s`` each; their 2x2 Hessian is the Gauss-Newton ``2 J^T J``
+  (``hessian="gauss_newton"``), the exact Hessian projected onto the PSD cone
+  (``"newton"``), the exact Hessian (``"exact"``), or (default, ``"hybrid"``) projected
+  in the first outer iteration (the initial path may cross obstacles: strongly
+  indefinite) and exact afterwards, falling back to projected for the rest of an outer
+  iteration when an exact step fails (indefinite total Hessian: the Cholesky gives NaN
+  and the step is rejected). Exact per-step Hessians keep the constraint curvature
+  ``(lam + mu h) grad^2 h`` and the tangential obstacle curvature that Gauss-Newton /
+  projection drop; they halve the iteration counts on the benchmark instances.
 
 ``H`` is banded (per-step blocks couple steps at most two apart) and is solved by the
 block-tridiagonal Cholesky of :mod:`lgpjax.nlp.banded` with ``block_size`` steps per
@@ -77,7 +82,10 @@ class SolverOptions:
       dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU; see module docstring).
       block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
         ``step_multiple``): small on CPU, 8..16 on GPU (fewer sequential scan steps).
-      hessian: ``"newton"`` (exact per-step Hessians, PSD-projected) or ``"gauss_newton"``.
+      hessian: per-step 2x2 Hessians: ``"hybrid"`` (default: PSD-projected in the first
+        outer iteration and after a failed step, exact otherwise), ``"newton"`` (always
+        PSD-projected), ``"exact"`` (never projected; fails from poor starts) or
+        ``"gauss_newton"``.
       mu_init: initial penalty of every constraint.
       mu_increase: factor applied to a constraint's penalty when its violation stalls.
       mu_max: penalty cap (None: 1e8 for float64, 1e6 for float32); reaching it on a
@@ -100,8 +108,8 @@ class SolverOptions:
     tol: float = DEFAULT_TOL
     dtype: str = "float64"
     block_size: int = 4
-    hessian: str = "newton"
-    mu_init: float = 1e2
+    hessian: str = "hybrid"
+    mu_init: float = 1e3
     mu_increase: float = 10.0
     mu_max: float | None = None
     damping_init: float = 1e-4
@@ -121,8 +129,8 @@ class SolverOptions:
                 raise bad(name, value, "an integer >= 1")
         if self.dtype not in ("float64", "float32"):
             raise bad("dtype", self.dtype, "'float64' or 'float32'")
-        if self.hessian not in ("exact", "newton", "gauss_newton"):
-            raise bad("hessian", self.hessian, "'exact', 'newton' or 'gauss_newton'")
+        if self.hessian not in ("hybrid", "exact", "newton", "gauss_newton"):
+            raise bad("hessian", self.hessian, "'hybrid', 'exact', 'newton' or 'gauss_newton'")
         if self.block_size < 2 or self.step_multiple % self.block_size:
             raise bad("block_size", self.block_size, f">= 2 and a divisor of step_multiple={self.step_multiple}")
         if not self.tol > 0:
@@ -159,6 +167,7 @@ class SolverState(NamedTuple):
     lam_in: Array  # [S] inequality multipliers (>= 0)
     mu_in: Array  # [S] inequality penalties
     damping: Array  # [] Levenberg-Marquardt damping
+    exact: Array  # [] bool, hybrid Hessian: use the exact per-step Hessians
     viol_eq: Array  # [K] |h| after the previous outer iteration
     viol_in: Array  # [S] max(0, g) after the previous outer iteration
     cost: Array  # [] f after the previous outer iteration
@@ -249,7 +258,7 @@ def merit(x: Array, st: SolverState, p: ProblemBatch) -> Array:
     return temporal + jnp.sum(local**2) + jnp.sum(eq**2)
 
 
-def _local_derivatives(res_fn, x, hessian: str):
+def _local_derivatives(res_fn, x, hessian: str, exact=True):
     """``(value, grad [2], hess [2, 2])`` of ``sum(res_fn(x)^2)`` for a 2-vector ``x``."""
     if hessian == "gauss_newton":
         r = res_fn(x)
@@ -258,11 +267,19 @@ def _local_derivatives(res_fn, x, hessian: str):
     phi = lambda y: jnp.sum(res_fn(y) ** 2)  # noqa: E731
     value, grad = jax.value_and_grad(phi)(x)
     hess = jax.hessian(phi)(x)
-    return value, grad, _psd_2x2(hess) if hessian == "newton" else hess
+    if hessian == "newton":
+        return value, grad, _psd_2x2(hess)
+    if hessian == "exact":
+        return value, grad, hess
+    return value, grad, jnp.where(exact, hess, _psd_2x2(hess))  # hybrid
 
 
 def newton_system(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
-    """Bands ``(D, L1, L2)`` of the (PSD) Hessian of the merit, its gradient ``[S, 2]`` and value."""
+    """Bands ``(D, L1, L2)`` of the merit's Hessian model, its gradient ``[S, 2]`` and value.
+
+    ``hessian`` selects the per-step 2x2 Hessians (module docstring); for ``"hybrid"``
+    the exact ones are used where ``st.exact`` is True, the PSD-projected ones elsewhere.
+    """
     valid = terms.step_mask(p)
     acc, vel, _ = terms.residual_scales(p)
     with jax.named_scope("jacobians"):
@@ -281,12 +298,12 @@ def newton_system(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
         active = terms.active_obstacles(p)
 
         def step_terms(xs, a, lam, mu, v):
-            return _local_derivatives(lambda y: _step_residuals(y, a, lam, mu, v, p), xs, hessian)
+            return _local_derivatives(lambda y: _step_residuals(y, a, lam, mu, v, p), xs, hessian, st.exact)
 
         v_s, g_s, H_s = terms.over_steps(step_terms)(x, active, st.lam_in, st.mu_in, valid)
 
         def wp_terms(xk, c, rad, lam, mu, m):
-            return _local_derivatives(lambda y: _waypoint_residual(y, c, rad, lam, mu, m), xk, hessian)
+            return _local_derivatives(lambda y: _waypoint_residual(y, c, rad, lam, mu, m), xk, hessian, st.exact)
 
         v_k, g_k, H_k = terms.over_steps(wp_terms)(
             terms.waypoint_points(x, p), p.wp_center, p.wp_radius, st.lam_eq, st.mu_eq, p.wp_mask
@@ -323,13 +340,18 @@ def _newton_step(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> Solve
     damping = jnp.where(
         accepted, jnp.where(pick == 0, st.damping / 3.0, st.damping * 2.0), st.damping * 10.0
     )
+    # hybrid: a failed step with the exact (possibly indefinite) Hessian falls back to the
+    # PSD-projected one for the rest of this outer iteration, without raising the damping
+    fallback = (opts.hessian == "hybrid") & st.exact & ~accepted
+    damping = jnp.where(fallback, st.damping, damping)
+    exact = st.exact & ~fallback
     damping = jnp.clip(damping, 1e-12, 1e8)
     small = (m0 - m_new) <= opts.inner_tolerance * jnp.abs(m0)
     stuck = ~accepted & (st.damping >= 1e8)
-    inner_done = (accepted & small) | stuck | ~jnp.isfinite(m0)
+    inner_done = ((accepted & small) | stuck | ~jnp.isfinite(m0)) & ~fallback
 
     frozen = st.done | st.inner_done
-    new = st._replace(x=x_new, damping=damping, inner_done=inner_done, iterations=st.iterations + 1)
+    new = st._replace(x=x_new, damping=damping, exact=exact, inner_done=inner_done, iterations=st.iterations + 1)
     return jax.tree.map(lambda old, nw: jnp.where(frozen, old, nw), st, new)
 
 
@@ -388,6 +410,7 @@ def _outer_update(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> Solv
         converged=converged,
         outer=st.outer + 1,
         damping=jnp.maximum(st.damping, 1e-6),
+        exact=jnp.ones((), bool),
     )
     return jax.tree.map(lambda old, nw: jnp.where(st.done, old, nw), st, new)
 
@@ -403,6 +426,7 @@ def _init_state(p: ProblemBatch, opts: SolverOptions) -> SolverState:
         lam_in=jnp.zeros((S,), dtype),
         mu_in=jnp.full((S,), opts.mu_init, dtype),
         damping=jnp.asarray(opts.damping_init, dtype),
+        exact=jnp.zeros((), bool),
         viol_eq=jnp.full((K,), jnp.inf, dtype),
         viol_in=jnp.full((S,), jnp.inf, dtype),
         cost=jnp.asarray(jnp.inf, dtype),

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lgpjax.symbolic.domain import WILDCARD, ActionSchema, Atom, Domain, Number
+from lgpjax.symbolic.domain import WILDCARD, Atom, Domain, Number
 from lgpjax.symbolic.errors import SymbolicError
 from lgpjax.symbolic.problem import Fact, Problem
 

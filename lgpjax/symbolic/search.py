@@ -33,10 +33,13 @@ from lgpjax.symbolic.errors import SymbolicError, UnknownActionError, Unreachabl
 from lgpjax.symbolic.grounding import ActionName, GroundedTask, ground
 from lgpjax.symbolic.heuristic import _popcount64, max_goal_literals_per_action
 from lgpjax.symbolic.layout import BitLayout, make_layout
-from lgpjax.symbolic.problem import Fact, check_fact, make_problem
+from lgpjax.symbolic.problem import check_fact, make_problem
 from lgpjax.symbolic.symmetry import Canonicalizer, canonicalize, find_symmetry, symmetric_layout
 
 SearchMode = Literal["bfs", "dijkstra"]
+# With symmetry=None the orbit search is used from this group order on (measured on the set-table
+# problems: |Γ| = 24 is faster without, |Γ| = 36 about even, |Γ| = 144 about 4x faster with it).
+AUTO_SYMMETRY_MIN_ORDER = 32
 State = int | Iterable[Iterable[str]]
 
 
@@ -51,10 +54,12 @@ class SearchResult:
       length: number of actions of every tie-shortest skeleton.
       cost: their cost (``length`` for BFS, summed durations for Dijkstra).
       count: exact number of tie-shortest skeletons.
-      n_settled: number of states the search settled (a measure of its work).
-      dag_parent, dag_action, dag_child: ``int64[E]`` edges of the DAG restricted to
-        edges on some tie-shortest skeleton (node 0 is the start).
+      n_settled: number of states (orbits, with the symmetry reduction) the search settled.
+      dag_parent, dag_action, dag_child: ``int64[E]`` edges between real states that lie on some
+        tie-shortest skeleton (node 0 is the start; node ids grow along every edge).
       goal_nodes: DAG node ids of the goal states reached.
+      n_dag_nodes: number of real states on tie-shortest skeletons.
+      symmetry_classes: the interchangeable object classes used (empty without the reduction).
     """
 
     task: GroundedTask
@@ -68,35 +73,44 @@ class SearchResult:
     dag_action: np.ndarray
     dag_child: np.ndarray
     goal_nodes: np.ndarray
+    n_dag_nodes: int = 0
+    symmetry_classes: tuple[tuple[str, ...], ...] = ()
     _adjacency: dict = field(default_factory=dict, repr=False)
 
-    def _chains(self) -> tuple[dict, set]:
-        """Adjacency of the DAG with chains of single-successor nodes collapsed.
+    def _chains(self) -> tuple:
+        """Lazily built adjacency of the DAG with chains of single-successor nodes collapsed.
 
-        ``chains[p]`` lists ``(action ids, end node)`` in action order: from ``p`` take the first
-        action, then follow the only successor until a node that branches or is a goal.
+        Returns ``(chains_of, goals)``: ``chains_of(p)`` lists ``(action ids, end node)`` in action
+        order: from ``p`` take one action, then follow the only successor until a node that
+        branches or is a goal. Rows are built on first visit only.
         """
         if not self._adjacency:
             order = np.lexsort((self.dag_action, self.dag_parent))
-            adj: dict[int, list[tuple[int, int]]] = {}
-            for p, a, c in zip(
-                self.dag_parent[order].tolist(), self.dag_action[order].tolist(), self.dag_child[order].tolist()
-            ):
-                adj.setdefault(p, []).append((a, c))
+            parents = self.dag_parent[order]
+            n = int(max(parents.max(initial=0), self.dag_child.max(initial=0))) + 1
+            starts = np.searchsorted(parents, np.arange(n + 1)).tolist()
+            acts = self.dag_action[order].tolist()
+            kids = self.dag_child[order].tolist()
             goals = set(self.goal_nodes.tolist())
-            chains: dict[int, list[tuple[tuple[int, ...], int]]] = {}
-            for p, out in adj.items():
-                row = []
-                for a, c in out:
-                    ids = [a]
-                    while c not in goals and len(adj.get(c, ())) == 1:
-                        a, c = adj[c][0]
-                        ids.append(a)
-                    row.append((tuple(ids), c))
-                chains[p] = row
-            self._adjacency["chains"] = chains
+            memo: dict[int, list[tuple[tuple[int, ...], int]]] = {}
+
+            def chains_of(p: int) -> list[tuple[tuple[int, ...], int]]:
+                row = memo.get(p)
+                if row is None:
+                    row = []
+                    for e in range(starts[p], starts[p + 1]):
+                        ids = [acts[e]]
+                        c = kids[e]
+                        while c not in goals and starts[c + 1] - starts[c] == 1:
+                            ids.append(acts[starts[c]])
+                            c = kids[starts[c]]
+                        row.append((tuple(ids), c))
+                    memo[p] = row
+                return row
+
+            self._adjacency["chains_of"] = chains_of
             self._adjacency["goals"] = goals
-        return self._adjacency["chains"], self._adjacency["goals"]
+        return self._adjacency["chains_of"], self._adjacency["goals"]
 
     def _walk(self, max_n: int | None, label) -> Iterator[tuple]:
         """Depth-first walk over collapsed chains; ``label`` maps a chain's action ids to its output pieces."""
@@ -105,10 +119,10 @@ class SearchResult:
         if self.length == 0:
             yield ()
             return
-        chains, goals = self._chains()
+        chains_of, goals = self._chains()
         labelled: dict[tuple[int, ...], tuple] = {}
         prefixes: list[tuple] = [()]
-        stack = [iter(chains.get(0, ()))]
+        stack = [iter(chains_of(0))]
         produced = 0
         while stack:
             step = next(stack[-1], None)
@@ -127,7 +141,7 @@ class SearchResult:
                     return
                 continue
             prefixes.append(prefixes[-1] + piece)
-            stack.append(iter(chains[c]))
+            stack.append(iter(chains_of(c)))
 
     def skeleton_ids(self, max_n: int | None = None) -> Iterator[tuple[int, ...]]:
         """Tie-shortest skeletons as action-id tuples, lazily, in lexicographic order, at most ``max_n``."""
@@ -196,7 +210,7 @@ def search(
     *,
     start: State | None = None,
     heuristic: bool = False,
-    symmetry: bool = True,
+    symmetry: bool | None = None,
 ) -> SearchResult:
     """All tie-shortest skeletons from ``start`` (default: the task's initial state) to a goal state.
 
@@ -208,7 +222,9 @@ def search(
       heuristic: order by ``f = g + h`` with the consistent goal-count bound (same result; off by
         default: on the set-table problems it prunes little and splits the layers into more buckets).
       symmetry: search on orbits of interchangeable objects (:mod:`lgpjax.symbolic.symmetry`);
-        same result, far fewer states when several objects share a start and a goal.
+        same result, far fewer states when several objects share a start and a goal. None (default)
+        uses it when the symmetry group has at least ``AUTO_SYMMETRY_MIN_ORDER`` elements (below
+        that, unfolding the orbits back to real states costs more than it saves).
 
     Returns:
       The :class:`SearchResult`.
@@ -224,7 +240,9 @@ def search(
     step_costs: list[Number] = [1] * task.n_actions if mode == "bfs" else list(task.costs)
     if any(c <= 0 for c in step_costs):
         raise SymbolicError("Dijkstra needs positive action durations")
-    sym = find_symmetry(task, s0) if symmetry else None
+    sym = find_symmetry(task, s0) if symmetry or symmetry is None else None
+    if symmetry is None and sym is not None and sym.group_order < AUTO_SYMMETRY_MIN_ORDER:
+        sym = None
     canon = symmetric_layout(task, sym) if sym is not None else None
     layout = canon.layout if canon is not None else make_layout(task)
     graph = _layered_search(task, layout, s0, step_costs, heuristic, canon)
@@ -242,6 +260,8 @@ def search(
         dag_action=action,
         dag_child=child,
         goal_nodes=graph.goal_nodes,
+        n_dag_nodes=int(np.count_nonzero(_on_dag(graph.n_nodes, child))),
+        symmetry_classes=sym.classes if sym is not None else (),
     )
     if canon is not None:
         _unfold_orbits(result, graph, child, step_costs, canon)
@@ -382,9 +402,7 @@ def _unfold_orbits(
     the successors whose orbit passes this test gives exactly the states and edges of the real DAG.
     """
     layout = canon.layout
-    useful = np.zeros(graph.n_nodes, dtype=bool)
-    useful[0] = True
-    useful[child] = True
+    useful = _on_dag(graph.n_nodes, child)
     order = np.argsort(graph.node_keys, kind="stable")
     orbit_keys = graph.node_keys[order]
     exact_int = all(isinstance(g, int) for g in graph.node_g) and all(isinstance(c, int) for c in step_costs)
@@ -420,7 +438,14 @@ def _unfold_orbits(
     object.__setattr__(result, "dag_action", np.concatenate(actions).astype(np.int64) if actions else empty)
     object.__setattr__(result, "dag_child", np.concatenate(children).astype(np.int64) if children else empty)
     object.__setattr__(result, "goal_nodes", goal_nodes)
-    object.__setattr__(result, "n_real_dag_nodes", n_real)
+    object.__setattr__(result, "n_dag_nodes", n_real)
+
+
+def _on_dag(n_nodes: int, child: np.ndarray) -> np.ndarray:
+    on = np.zeros(n_nodes, dtype=bool)
+    on[0] = True
+    on[child] = True
+    return on
 
 
 def _prune_to_goals(edges, goal_nodes: np.ndarray, n_nodes: int):

@@ -1,8 +1,8 @@
 """Object symmetries of a grounded task and the canonical form of states.
 
 Two objects ``x, y`` of the same type are *interchangeable* when no action schema
-names them as constants and swapping them maps the start state, ``g+`` and ``g-``
-onto themselves (e.g. two cups on the same shelf that must both go to the table).
+names them as constants and swapping them maps the start state, ``g+``, ``g-`` and
+the grounded fact and action tables onto themselves (e.g. two cups on the same shelf that must both go to the table).
 Swaps compose, so interchangeability is an equivalence; its classes generate a
 group ``Γ`` of object permutations that maps the task onto itself. Every path
 from ``s0`` then has images under ``Γ`` that are paths of the same cost, and the
@@ -140,12 +140,17 @@ def find_symmetry(task: GroundedTask, start: int) -> Symmetry | None:
     candidates = sorted(o for o in mentioned if o not in fixed and o in objects)
 
     def swapped(facts: frozenset, x: str, y: str) -> frozenset:
-        return frozenset(tuple(y if p == x else x if p == y else p for p in f) for f in facts)
+        return frozenset((f[0], *(y if p == x else x if p == y else p for p in f[1:])) for f in facts)
+
+    all_facts = frozenset(task.facts)
+    all_actions = frozenset(task.actions)
 
     def interchangeable(x: str, y: str) -> bool:
+        # the start, the goal, and the grounded fact and action tables (pruned from the task's own
+        # initial state, which may differ from ``start``) must all map onto themselves
         if objects[x] != objects[y]:
             return False
-        return all(swapped(s, x, y) == s for s in (start_facts, goal_pos, goal_neg))
+        return all(swapped(s, x, y) == s for s in (start_facts, goal_pos, goal_neg, all_facts, all_actions))
 
     classes: list[list[str]] = []
     for o in candidates:
@@ -163,18 +168,16 @@ def find_symmetry(task: GroundedTask, start: int) -> Symmetry | None:
         if sum(a in member for a in f[1:]) > 1:
             return None  # a fact relating two symmetric objects: sorted codes would not be canonical
     slots = []
-    mask = 0
     for cls in classes:
         first = sorted(mentioned[cls[0]])
         rows = []
         for o in cls:
             row = []
             for f in first:
-                g = tuple(o if p == cls[0] else p for p in f)
+                g = (f[0], *(o if p == cls[0] else p for p in f[1:]))
                 if g not in task.fact_index:
                     return None
                 row.append(task.fact_index[g])
-                mask |= 1 << task.fact_index[g]
             rows.append(row)
         if len(first) > 62:
             return None
