@@ -162,9 +162,10 @@ def main(argv=None) -> int:
     print(f"machine: {info['platform']}, {info['processor']}, {info['cpu_count']} CPUs, "
           f"python {info['python']}, numpy {info['numpy']}, load {info['load_average_1_5_15']}")
     domain = load_domain(configs_dir() / "domains" / "set_table.pddl")
+    durative = load_domain(configs_dir() / "domains" / "set_table_durative.pddl")
     rows = []
     header = (f"{'problem':18s} {'L':>3s} {'count':>6s} {'states':>6s} {'no-sym':>6s} {'search+1k':>10s} {'(cpu)':>8s} "
-              f"{'forced':>8s} {'+ground':>9s} {'baseline':>10s} {'ratio':>7s}")
+              f"{'forced':>8s} {'dijkstra':>9s} {'+ground':>9s} {'baseline':>10s} {'ratio':>7s}")
     print(header)
     for name in args.problems:
         problem = load_problem(configs_dir() / "problems" / f"{name}.pddl", domain)
@@ -190,6 +191,11 @@ def main(argv=None) -> int:
         with_sym, _, r3 = median_ms(lambda: (lambda r: (r, list(r.skeletons(args.first))))(search(task, symmetry=True)), max(3, args.repeats // 4))
         assert r2[0].count == r3[0].count == result.count and r2[1] == r3[1] == first
         t_other = with_sym if not result.symmetry_classes else no_sym
+        durative_task = ground(durative, load_problem(configs_dir() / "problems" / f"{name}.pddl", durative))
+        t_dij, _, (r4, first4) = median_ms(
+            lambda: (lambda r: (r, list(r.skeletons(args.first))))(search(durative_task, "dijkstra")), max(3, args.repeats // 4)
+        )
+        assert r4.count == result.count and r4.length == result.length
         ratio = t_base / t_total
         row = {
             "problem": name,
@@ -206,6 +212,8 @@ def main(argv=None) -> int:
             "lgpjax_without_symmetry_ms_median": no_sym,
             "lgpjax_with_symmetry_forced_ms_median": with_sym,
             "lgpjax_ground_ms_median": t_ground,
+            "lgpjax_dijkstra_durative_ms_median": t_dij,
+            "dijkstra_cost": int(r4.cost),
             "lgpjax_ground_search_count_enumerate_ms_median": t_total,
             "lgpjax_ground_search_count_enumerate_ms_min": t_total_min,
             "baseline_ms_median": t_base,
@@ -215,10 +223,11 @@ def main(argv=None) -> int:
         }
         rows.append(row)
         print(f"{name:18s} {result.length:3d} {result.count:6d} {result.n_settled:6d} {r2[0].n_settled:6d} "
-              f"{t_search:8.2f}ms {t_cpu:6.2f}ms {t_other:6.2f}ms {t_total:7.2f}ms {t_base:8.1f}ms {ratio:6.1f}x")
+              f"{t_search:8.2f}ms {t_cpu:6.2f}ms {t_other:6.2f}ms {t_dij:7.2f}ms {t_total:7.2f}ms {t_base:8.1f}ms {ratio:6.1f}x")
     print("states: states (orbits where the symmetry reduction is used) settled, no-sym: states settled without it;")
     print("forced: wall median with the other choice of symmetry (on where auto left it off and vice versa);")
     print("search+1k: wall median of search + exact count + first skeletons (grounded task), (cpu): its process-time median;")
+    print("dijkstra: the same with --search dijkstra on the durative domain (move 30, pick 5, place 5);")
     print("+ground: the same from the parsed problem (grounding included);")
     print("baseline: frozenset BFS enumerating all shortest paths, from the parsed problem; ratio = baseline / +ground.")
     print(f"target: < {TARGET_MS} ms for search+1k on the 7-object problem (medians).")

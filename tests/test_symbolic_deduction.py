@@ -77,6 +77,13 @@ def test_unknown_or_conflicting_objects_raise(scene):
         deduce_facts(scene, (0.0, 0.0), {"cup_red": (0, 0, 0)}, human_carry={"jug"})
     with pytest.raises(SymbolicError, match="both"):
         deduce_facts(scene, (0.0, 0.0), {"cup_red": (0, 0, 0)}, robot_carry="cup_red", human_carry={"cup_red"})
+    with pytest.raises(SymbolicError, match="unknown object.*'mug'"):
+        deduce_facts(scene, (0.0, 0.0), {"mug": (0, 0, 0)}, known_objects={"cup_red", "jug"})
+    assert deduce_facts(scene, (0.0, 0.0), {"JUG": (0, 0, 0)}, known_objects={"cup_red", "jug"}, avoid_human=False) == {
+        ("agent-at", "table"),
+        ("on", "jug", "table"),
+        ("agent-free",),
+    }
     with pytest.raises(SymbolicError, match="finite"):
         deduce_facts(scene, (0.0, float("nan")), {})
 

@@ -13,6 +13,7 @@ import itertools
 import math
 from fractions import Fraction
 
+import numpy as np
 import pytest
 
 from lgpjax.paths import configs_dir
@@ -267,8 +268,10 @@ def test_dijkstra_with_durations_matches_reference(durative):
     """Durations move 30, pick 5, place 5: each block costs 70, ties as for BFS."""
     problem = set_table_problem(durative, 3, at="table")
     cost, length, count = reference_min_cost_count(durative, problem, 3 * 70)
-    result = search(ground(durative, problem), "dijkstra")
-    assert (result.cost, result.length, result.count) == (cost, length, count) == (210, 12, 6)
+    for symmetry in (True, False):
+        result = search(ground(durative, problem), "dijkstra", symmetry=symmetry)
+        assert (result.cost, result.length, result.count) == (cost, length, count) == (210, 12, 6)
+        assert len(set(result.skeletons())) == 6
     bfs = search(ground(durative, problem), "bfs")
     assert (bfs.cost, bfs.length) == (12, 12)
 
@@ -473,3 +476,61 @@ def test_symmetric_start_in_an_asymmetric_task(domain):
         result = search(task, start=start, symmetry=symmetry)
         assert (result.length, result.count) == expected == (12, 6)
         assert len(set(result.skeletons())) == 6
+
+
+def _random_domain(rng, n_facts, n_actions, durative):
+    facts = [f"f{i}" for i in range(n_facts)]
+    kind = ":durative-action" if durative else ":action"
+    parts = [f"(define (domain rnd) (:predicates {' '.join(f'({f})' for f in facts)})"]
+    for a in range(n_actions):
+        roles = rng.choice(5, size=n_facts, p=[0.55, 0.1, 0.08, 0.17, 0.1])  # none, pre+, pre-, add, del
+        pre = [f"({f})" for f, r in zip(facts, roles) if r == 1] + [f"(not ({f}))" for f, r in zip(facts, roles) if r == 2]
+        eff = [f"({f})" for f, r in zip(facts, roles) if r == 3] + [f"(not ({f}))" for f, r in zip(facts, roles) if r == 4]
+        duration = f":duration (= ?duration {int(rng.integers(1, 4))})" if durative else ""
+        parts.append(f"({kind} a{a} :parameters () {duration} :precondition (and {' '.join(pre)}) :effect (and {' '.join(eff)}))")
+    return parse_domain(" ".join(parts).replace(":precondition", ":condition" if durative else ":precondition") + ")"), facts
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_random_propositional_tasks_match_reference(seed):
+    rng = np.random.default_rng(seed)
+    durative = seed % 2 == 1
+    dom, facts = _random_domain(rng, 7, 10, durative)
+    init = {(f,) for f in facts if rng.random() < 0.3}
+    goal = {(f,) for f in facts if (f,) not in init and rng.random() < 0.6}
+    goal_neg = {f for f in sorted(init) if rng.random() < 0.3}
+    problem = make_problem(dom, {}, init, goal, goal_negative=goal_neg)
+    task = ground(dom, problem)
+    n_states = 2 ** len(facts)  # a shortest path visits each state at most once
+    length, count = reference_walk_count(dom, problem, n_states)
+    mode = "dijkstra" if durative else "bfs"
+    try:
+        result = search(task, mode)
+    except UnreachableGoalError:
+        assert count == 0
+        return
+    if durative:
+        assert (result.cost, result.length, result.count) == reference_min_cost_count(dom, problem, 3 * n_states)
+    else:
+        assert (result.length, result.count) == (length, count)
+    assert search(task, mode, heuristic=True).count == result.count
+    assert len(set(result.skeletons())) == result.count
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_set_table_states_match_reference(domain, seed):
+    rng = np.random.default_rng(100 + seed)
+    k = int(rng.integers(2, 5))
+    names = ["cup_red", "cup_green", "cup_blue", "plate_red"][:k]
+    places = ["table", "small_shelf", "big_shelf"]
+    init = {("agent-free",)} | {("on", n, str(rng.choice(places[1:] if i < 2 else places))) for i, n in enumerate(names)}
+    if rng.random() < 0.7:
+        init.add(("agent-at", str(rng.choice(places))))
+    goal = {("on", n, "table") for n in names} | {("agent-at", str(rng.choice(places)))}
+    problem = make_problem(domain, {n: "object" for n in names}, init, goal)
+    expected = reference_walk_count(domain, problem, 4 * k + 2)
+    task = ground(domain, problem)
+    for symmetry in (True, False):
+        result = search(task, symmetry=symmetry)
+        assert (result.length, result.count) == expected
+        assert len(set(result.skeletons())) == result.count

@@ -102,7 +102,7 @@ class SolverOptions:
       pad_batch: pad the batch size to a power of two (fewer distinct compiled shapes).
     """
 
-    outer_iterations: int = 16
+    outer_iterations: int = 32
     inner_iterations: int = 8
     line_search_steps: int = 6
     tol: float = DEFAULT_TOL

@@ -32,7 +32,9 @@ from lgpjax.symbolic.grounding import GroundedTask, ground
 from lgpjax.symbolic.heuristic import admissible_lower_bound, goal_count, goal_count_batch
 from lgpjax.symbolic.pddl import load_domain, load_problem, parse_domain, parse_problem
 from lgpjax.symbolic.problem import Fact, Problem, make_problem
-from lgpjax.symbolic.search import SearchResult, goal_reachable_from, search, skeleton_reaches_goal
+from lgpjax.symbolic.replan import goal_reachable_from, skeleton_reaches_goal
+from lgpjax.symbolic.result import SearchResult
+from lgpjax.symbolic.search import search
 
 __all__ = [
     "WILDCARD",

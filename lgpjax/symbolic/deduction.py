@@ -30,6 +30,7 @@ def deduce_facts(
     human_carry: Collection[str] = (),
     *,
     avoid_human: bool = True,
+    known_objects: Collection[str] | None = None,
 ) -> set[Fact]:
     """The symbolic state of one snapshot.
 
@@ -40,17 +41,28 @@ def deduce_facts(
       robot_carry: the object the robot holds, or None.
       human_carry: the objects the human holds.
       avoid_human: include ``(agent-avoid-human)``.
+      known_objects: if given (e.g. ``problem.objects`` or the domain's constants), every object
+        name used must be one of them.
 
     Returns:
       The set of facts, e.g. ``{("agent-at", "table"), ("on", "cup_red", "big_shelf"), ("agent-free",)}``.
 
     Raises:
-      SymbolicError: a carried object that is not in ``object_xyz``, an object carried by both
-        agents, or a position that is not a finite 2- or 3-vector.
+      SymbolicError: an object name not in ``known_objects``, a carried object that is not in
+        ``object_xyz``, an object carried by both agents, or a position that is not a finite 2- or
+        3-vector.
     """
     names = {str(n).lower(): n for n in object_xyz}
     carried_by_human = {str(n).lower() for n in human_carry}
     carried_by_robot = None if robot_carry is None else str(robot_carry).lower()
+    if known_objects is not None:
+        known = {str(o).lower() for o in known_objects}
+        used = set(names) | carried_by_human | ({carried_by_robot} if carried_by_robot else set())
+        unknown = sorted(used - known)
+        if unknown:
+            raise SymbolicError(
+                f"deduce_facts: unknown object(s) {', '.join(map(repr, unknown))}; known: {', '.join(sorted(known))}"
+            )
     for name in sorted(carried_by_human | ({carried_by_robot} if carried_by_robot else set())):
         if name not in names:
             raise SymbolicError(

@@ -14,26 +14,30 @@ Every edge ``p -a-> c`` whose key ``key(p) + (c_a, c_a, 1)`` equals the key at w
 ``c`` is settled is optimal; these edges form the shortest-path DAG. Keeping the
 edges that reach a goal state of the first goal key, the number of tie-shortest
 skeletons is ``N(s0) = 1``, ``N(c) = sum_{p -a-> c} N(p)``, summed over the goal
-states (Python ints: exact). Skeletons are enumerated lazily by a depth-first
-walk of the DAG taking actions in sorted order, so they come out in
-lexicographic order of their action tuples.
+states (Python ints: exact).
+
+With interchangeable objects (:mod:`lgpjax.symbolic.symmetry`) the same search
+runs on orbits (canonical states); the sum over (representative, action) edges
+still counts real skeletons exactly. The DAG of real states is then rebuilt
+depth by depth from ``s0``, keeping a successor iff its orbit is on the orbit
+DAG at the right cost. Enumeration: :mod:`lgpjax.symbolic.result`.
 """
 
 from __future__ import annotations
 
 import heapq
-from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from lgpjax.symbolic.domain import Number
-from lgpjax.symbolic.errors import SymbolicError, UnknownActionError, UnreachableGoalError
-from lgpjax.symbolic.grounding import ActionName, GroundedTask, ground
+from lgpjax.symbolic.errors import SymbolicError, UnreachableGoalError
+from lgpjax.symbolic.grounding import GroundedTask
 from lgpjax.symbolic.heuristic import _popcount64, max_goal_literals_per_action
 from lgpjax.symbolic.layout import BitLayout, make_layout
-from lgpjax.symbolic.problem import check_fact, make_problem
+from lgpjax.symbolic.result import SearchResult
 from lgpjax.symbolic.symmetry import Canonicalizer, canonicalize, find_symmetry, symmetric_layout
 
 SearchMode = Literal["bfs", "dijkstra"]
@@ -41,121 +45,6 @@ SearchMode = Literal["bfs", "dijkstra"]
 # problems: |Γ| = 24 is faster without, |Γ| = 36 about even, |Γ| = 144 about 4x faster with it).
 AUTO_SYMMETRY_MIN_ORDER = 32
 State = int | Iterable[Iterable[str]]
-
-
-@dataclass(frozen=True, eq=False)
-class SearchResult:
-    """The shortest-path DAG of one search and what it gives.
-
-    Attributes:
-      task: the grounded task searched.
-      mode: ``"bfs"`` (unit costs) or ``"dijkstra"`` (durations as costs).
-      start: the start state mask.
-      length: number of actions of every tie-shortest skeleton.
-      cost: their cost (``length`` for BFS, summed durations for Dijkstra).
-      count: exact number of tie-shortest skeletons.
-      n_settled: number of states (orbits, with the symmetry reduction) the search settled.
-      dag_parent, dag_action, dag_child: ``int64[E]`` edges between real states that lie on some
-        tie-shortest skeleton (node 0 is the start; node ids grow along every edge).
-      goal_nodes: DAG node ids of the goal states reached.
-      n_dag_nodes: number of real states on tie-shortest skeletons.
-      symmetry_classes: the interchangeable object classes used (empty without the reduction).
-    """
-
-    task: GroundedTask
-    mode: str
-    start: int
-    length: int
-    cost: Number
-    count: int
-    n_settled: int
-    dag_parent: np.ndarray
-    dag_action: np.ndarray
-    dag_child: np.ndarray
-    goal_nodes: np.ndarray
-    n_dag_nodes: int = 0
-    symmetry_classes: tuple[tuple[str, ...], ...] = ()
-    _adjacency: dict = field(default_factory=dict, repr=False)
-
-    def _chains(self) -> tuple:
-        """Lazily built adjacency of the DAG with chains of single-successor nodes collapsed.
-
-        Returns ``(chains_of, goals)``: ``chains_of(p)`` lists ``(action ids, end node)`` in action
-        order: from ``p`` take one action, then follow the only successor until a node that
-        branches or is a goal. Rows are built on first visit only.
-        """
-        if not self._adjacency:
-            order = np.lexsort((self.dag_action, self.dag_parent))
-            parents = self.dag_parent[order]
-            n = int(max(parents.max(initial=0), self.dag_child.max(initial=0))) + 1
-            starts = np.searchsorted(parents, np.arange(n + 1)).tolist()
-            acts = self.dag_action[order].tolist()
-            kids = self.dag_child[order].tolist()
-            goals = set(self.goal_nodes.tolist())
-            memo: dict[int, list[tuple[tuple[int, ...], int]]] = {}
-
-            def chains_of(p: int) -> list[tuple[tuple[int, ...], int]]:
-                row = memo.get(p)
-                if row is None:
-                    row = []
-                    for e in range(starts[p], starts[p + 1]):
-                        ids = [acts[e]]
-                        c = kids[e]
-                        while c not in goals and starts[c + 1] - starts[c] == 1:
-                            ids.append(acts[starts[c]])
-                            c = kids[starts[c]]
-                        row.append((tuple(ids), c))
-                    memo[p] = row
-                return row
-
-            self._adjacency["chains_of"] = chains_of
-            self._adjacency["goals"] = goals
-        return self._adjacency["chains_of"], self._adjacency["goals"]
-
-    def _walk(self, max_n: int | None, label) -> Iterator[tuple]:
-        """Depth-first walk over collapsed chains; ``label`` maps a chain's action ids to its output pieces."""
-        if max_n is not None and max_n <= 0:
-            return
-        if self.length == 0:
-            yield ()
-            return
-        chains_of, goals = self._chains()
-        labelled: dict[tuple[int, ...], tuple] = {}
-        prefixes: list[tuple] = [()]
-        stack = [iter(chains_of(0))]
-        produced = 0
-        while stack:
-            step = next(stack[-1], None)
-            if step is None:
-                stack.pop()
-                prefixes.pop()
-                continue
-            ids, c = step
-            piece = labelled.get(ids)
-            if piece is None:
-                piece = labelled[ids] = label(ids)
-            if c in goals:
-                yield prefixes[-1] + piece
-                produced += 1
-                if max_n is not None and produced >= max_n:
-                    return
-                continue
-            prefixes.append(prefixes[-1] + piece)
-            stack.append(iter(chains_of(c)))
-
-    def skeleton_ids(self, max_n: int | None = None) -> Iterator[tuple[int, ...]]:
-        """Tie-shortest skeletons as action-id tuples, lazily, in lexicographic order, at most ``max_n``."""
-        return self._walk(max_n, lambda ids: ids)
-
-    def skeletons(self, max_n: int | None = None) -> Iterator[tuple[ActionName, ...]]:
-        """Tie-shortest skeletons as tuples of ``(name, arg, ...)``, lazily, lexicographic, at most ``max_n``."""
-        names = self.task.actions
-        return self._walk(max_n, lambda ids: tuple(names[a] for a in ids))
-
-    def skeleton_array(self, max_n: int | None = None) -> np.ndarray:
-        """The first ``max_n`` skeletons as ``int32[n, length]`` action ids (for batched ranking)."""
-        rows = list(self.skeleton_ids(max_n))
-        return np.asarray(rows, dtype=np.int32).reshape(len(rows), self.length)
 
 
 # --------------------------------------------------------------------------- vectorised helpers
@@ -218,7 +107,7 @@ def search(
       task: a grounded task (:func:`lgpjax.symbolic.ground`).
       mode: ``"bfs"`` (every action costs 1) or ``"dijkstra"`` (an action costs its duration).
       start: a start state (fact tuples or a mask); facts unknown to ``task`` are not allowed here
-        (:func:`goal_reachable_from` re-grounds for such states).
+        (:func:`lgpjax.symbolic.replan.goal_reachable_from` re-grounds for such states).
       heuristic: order by ``f = g + h`` with the consistent goal-count bound (same result; off by
         default: on the set-table problems it prunes little and splits the layers into more buckets).
       symmetry: search on orbits of interchangeable objects (:mod:`lgpjax.symbolic.symmetry`);
@@ -518,77 +407,3 @@ def _check_achievable(task: GroundedTask, state: int) -> None:
             f"goal unreachable: {' / '.join(what)} the goal fact(s) {facts} of {task.problem.name!r}",
             tuple(bad),
         )
-
-
-# --------------------------------------------------------------------------- checks from a new state
-
-
-def _task_for_state(task: GroundedTask, state: State) -> tuple[GroundedTask, int]:
-    """``(task, mask)`` for ``state``; re-grounds when the state holds facts the task does not know."""
-    if isinstance(state, int):
-        return task, state
-    facts = [tuple(str(p).lower() for p in f) for f in state]
-    if task.knows(facts):
-        return task, task.mask(facts)
-    problem = task.problem
-    for f in facts:
-        check_fact(task.domain, problem.objects, f, where="state fact", filename=problem.name)
-    regrounded = ground(
-        task.domain,
-        make_problem(
-            task.domain,
-            problem.objects,
-            facts,
-            problem.goal_pos,
-            goal_negative=problem.goal_neg,
-            name=problem.name,
-        ),
-    )
-    return regrounded, regrounded.init
-
-
-def goal_reachable_from(task: GroundedTask, state: State) -> bool:
-    """True when some action sequence leads from ``state`` (facts or mask) to a goal state."""
-    t, s = _task_for_state(task, state)
-    try:
-        search(t, "bfs", start=s)
-    except UnreachableGoalError:
-        return False
-    return True
-
-
-def skeleton_reaches_goal(task: GroundedTask, state: State, skeleton: Sequence[Sequence[str]]) -> bool:
-    """True when every action of ``skeleton`` is applicable in turn from ``state`` and the last state is a goal.
-
-    Args:
-      task: the grounded task.
-      state: the current state (fact tuples or a mask).
-      skeleton: the remaining actions, ``[("move", "table"), ("place", "cup_red", "table"), ...]``.
-
-    Raises:
-      UnknownActionError: an action name or argument the domain cannot ground.
-    """
-    t, s = _task_for_state(task, state)
-    for step in skeleton:
-        name = tuple(str(p).lower() for p in step)
-        a = t.action_index.get(name)
-        if a is None:
-            if not _is_valid_action(t, name):
-                raise UnknownActionError(f"unknown action {'(' + ' '.join(name) + ')'} for domain {t.domain.name!r}")
-            return False  # a well-formed action that is never applicable from this task's reachable facts
-        if not t.applicable(s, a):
-            return False
-        s = t.apply(s, a)
-    return t.is_goal(s)
-
-
-def _is_valid_action(task: GroundedTask, name: ActionName) -> bool:
-    try:
-        schema = task.domain.action(name[0])
-    except KeyError:
-        return False
-    args = name[1:]
-    if len(args) != len(schema.parameters):
-        return False
-    objects = task.problem.objects
-    return all(a in objects and task.domain.is_subtype(objects[a], t) for a, (_, t) in zip(args, schema.parameters))
