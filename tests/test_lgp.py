@@ -1,0 +1,93 @@
+"""From data segments and skeletons to symbolic problems and NLPs, checked against direct geometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lgpjax.data.generator import generate_dataset
+from lgpjax.data.loader import load_recording
+from lgpjax.data.scene_from_data import scene_from_recording
+from lgpjax.data.segments import find_segments
+from lgpjax.errors import LgpjaxError
+from lgpjax.lgp import PhaseDurations, segment_problem, skeleton_nlp
+from lgpjax.paths import configs_dir
+from lgpjax.scene import reference_scene
+from lgpjax.symbolic import ground, load_domain, search
+
+SKELETON = [
+    ("move", "big_shelf"), ("pick", "cup_red", "big_shelf"),
+    ("move", "table"), ("place", "cup_red", "table"),
+    ("move", "small_shelf"), ("pick", "jug", "small_shelf"),
+    ("move", "table"), ("place", "jug", "table"),
+]
+
+
+@pytest.mark.parametrize("mode", ["outer", "nearest"])
+def test_skeleton_nlp_phases_waypoints_and_initial_path(mode):
+    scene = reference_scene()
+    x0 = np.array([0.0, -1.5])
+    p = skeleton_nlp(SKELETON, scene, x0, init_mode=mode, durations=PhaseDurations(30, 5, 5))
+    assert p.T == 4 * 30 + 4 * 5
+    assert [w.t for w in p.waypoints] == [30, 35, 65, 70, 100, 105, 135, 140]
+    locations = ["big_shelf", "big_shelf", "table", "table", "small_shelf", "small_shelf", "table", "table"]
+    for w, name in zip(p.waypoints, locations):
+        loc = scene.location(name)
+        assert w.center == pytest.approx(loc.center) and w.radius == loc.limit_radius
+    # the initial path sits on every waypoint circle at its step and is piecewise straight
+    path = np.vstack([x0, p.init])
+    for w in p.waypoints:
+        assert math.dist(path[w.t], w.center) == pytest.approx(w.radius)
+    if mode == "outer":
+        np.testing.assert_allclose(path[30], scene.location("big_shelf").landmark())
+        np.testing.assert_allclose(path[100], scene.location("small_shelf").landmark())
+    else:  # nearest: the table point is the one closest to the big-shelf point
+        loc = scene.location("table")
+        angles = np.linspace(0, 2 * np.pi, 40001)
+        circle = np.asarray(loc.center) + loc.limit_radius * np.stack([np.cos(angles), np.sin(angles)], 1)
+        np.testing.assert_allclose(path[65], circle[np.argmin(np.linalg.norm(circle - path[30], axis=1))], atol=1e-3)
+    steps = np.diff(path[:31], axis=0)
+    np.testing.assert_allclose(steps, np.broadcast_to(steps[0], steps.shape), atol=1e-12)
+    np.testing.assert_allclose(path[30:36], np.broadcast_to(path[30], (6, 2)))  # pick holds the point
+    assert len(p.obstacles) == len(scene.static_obstacles())
+
+
+def test_skeleton_nlp_rejects_bad_actions():
+    with pytest.raises(LgpjaxError, match="cannot place action"):
+        skeleton_nlp([("fly", "table")], reference_scene(), (0, -1.5))
+    with pytest.raises(LgpjaxError, match="unknown location 'garage'"):
+        skeleton_nlp([("move", "garage")], reference_scene(), (0, -1.5))
+    with pytest.raises(LgpjaxError, match="empty skeleton"):
+        skeleton_nlp([], reference_scene(), (0, -1.5))
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("data")
+    generate_dataset(directory, seed=0, recordings=["p2_1"])
+    return load_recording(directory, "p2_1")
+
+
+def test_segment_problem_matches_object_positions(recording):
+    domain = load_domain(configs_dir() / "domains" / "set_table.pddl")
+    segments = find_segments(recording)
+    assert segments
+    for segment in segments:
+        scene = scene_from_recording(recording, segment.start)
+        problem = segment_problem(domain, scene, recording, segment)
+        for obj in segment.objects:
+            for frame, facts in ((segment.start, problem.init), (segment.end, problem.goal_pos)):
+                xy = recording.objects[obj][frame, :2]
+                # direct: the location whose area circle holds the object, nearest centre first
+                inside = sorted(
+                    (math.dist(xy, loc.center), loc.name) for loc in scene.locations
+                    if math.dist(xy, loc.center) <= loc.area_radius
+                )
+                assert ("on", obj, inside[0][1]) in facts
+        assert ("agent-at", "table") in problem.goal_pos
+        result = search(ground(domain, problem))
+        moved = sum(1 for obj in segment.objects
+                    if ("on", obj, "table") in problem.goal_pos and ("on", obj, "table") not in problem.init)
+        assert result.length == 4 * moved and result.count == math.factorial(moved)
