@@ -112,14 +112,14 @@ def main() -> None:
         state = state._replace(exact=jnp.ones_like(state.exact))
         system = jax.jit(jax.vmap(lambda s, p: solver.newton_system(s.x, s, p, opts.hessian)))
         D, L1, L2, grad, _ = system(state, batch)
-        linear = jax.jit(jax.vmap(lambda d, l1, l2, g: banded.solve_banded(d + 1e-6 * jnp.eye(2), l1, l2, g, opts.block_size)))
+        linear = jax.jit(lambda d, l1, l2, g: banded.solve_banded_batch(d + 1e-6 * jnp.eye(2), l1, l2, g, opts.block_size))
         dx = linear(D, L1, L2, grad)
         alphas = 0.5 ** jnp.arange(opts.line_search_steps, dtype=D.dtype)
         search = jax.jit(
             jax.vmap(lambda s, p, d: jax.vmap(lambda a: solver.merit(s.x + a * d, s, p))(alphas))
         )
         update = jax.jit(jax.vmap(lambda s, p: solver._outer_update(s, p, opts)))
-        step = jax.jit(jax.vmap(lambda s, p: solver._newton_step(s, p, opts)))
+        step = jax.jit(lambda s, b: solver._newton_step_batch(s, b, opts))
         stages = {
             "residuals_jacobians_assembly": _time(system, state, batch),
             "factorisation_and_substitution": _time(linear, D, L1, L2, grad),

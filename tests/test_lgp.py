@@ -64,10 +64,15 @@ def test_skeleton_nlp_rejects_bad_actions():
 
 
 @pytest.fixture(scope="module")
-def recording(tmp_path_factory):
+def dataset_dir(tmp_path_factory):
     directory = tmp_path_factory.mktemp("data")
     generate_dataset(directory, seed=0, recordings=["p2_1"])
-    return load_recording(directory, "p2_1")
+    return directory
+
+
+@pytest.fixture(scope="module")
+def recording(dataset_dir):
+    return load_recording(dataset_dir, "p2_1")
 
 
 def test_segment_problem_matches_object_positions(recording):
@@ -91,3 +96,22 @@ def test_segment_problem_matches_object_positions(recording):
         moved = sum(1 for obj in segment.objects
                     if ("on", obj, "table") in problem.goal_pos and ("on", obj, "table") not in problem.init)
         assert result.length == 4 * moved and result.count == math.factorial(moved)
+
+
+def test_demo_pipeline_end_to_end(dataset_dir, recording):
+    from lgpjax.lgp.demo import DemoConfig, run_demo
+
+    report = run_demo(dataset_dir, DemoConfig(max_skeletons=4, limit=2), log=lambda *_: None)
+    assert report["n_segments"] == 2
+    segments = find_segments(recording)[:2]
+    for row, segment in zip(report["segments"], segments):
+        assert row["segment"]["start"] == segment.start
+        n = len(segment.objects)
+        assert row["length"] == 4 * n and row["count"] == math.factorial(n)
+        assert row["ranked"] == min(4, row["count"])
+        assert len(row["best_rank_skeleton"]) == row["length"]
+        assert row["feasible"] == (row["max_violation"] <= 1e-3)
+        assert row["status"] in ("solved", "infeasible", "max_iter")
+        # the robot really travels between the shelves and the table
+        assert row["path_length_m"] > 2.0 * n
+    assert report["n_feasible"] == sum(r["feasible"] for r in report["segments"])

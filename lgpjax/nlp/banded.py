@@ -26,7 +26,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy.linalg import solve_triangular
 
 Array = jax.Array
 
@@ -85,57 +84,127 @@ def blocks_to_dense(A: Array, C: Array) -> np.ndarray:
     return M
 
 
-def cholesky_forward(A: Array, C: Array, rhs: Array) -> tuple[Array, Array, Array]:
+def _bcast(v: Array, ndim: int) -> Array:
+    """``v [n, *B]`` -> ``[n, 1, ..., 1, *B]`` with ``ndim`` axes in all (aligns a column with ``[n, *R, *B]``)."""
+    return v.reshape(v.shape[:1] + (1,) * (ndim - v.ndim) + v.shape[1:])
+
+
+def chol_unrolled(M: Array) -> tuple[Array, Array]:
+    """Cholesky ``M = L L^T`` of small SPD blocks ``M [n, n, *B]``, unrolled over the static ``n``.
+
+    Matrix indices lead and any batch axes ``*B`` trail, so the batch is the vector lane:
+    each of the ``n`` rank-1 updates is one elementwise op over ``[n, n, *B]`` (no
+    per-matrix LAPACK call; XLA fuses them). Returns ``(L, inv_diag)``, ``L [n, n, *B]``
+    lower-triangular and ``inv_diag = 1 / diag(L)`` ``[n, *B]``. A non-positive pivot
+    (indefinite ``M``) yields NaN, which the solver treats as a rejected step.
+    """
+    n = M.shape[0]
+    rows = _bcast(jnp.arange(n), M.ndim - 1)
+    cols, inv = [], []
+    for k in range(n):
+        ik = 1.0 / jnp.sqrt(M[k, k])
+        col = jnp.where(rows >= k, M[:, k] * ik[None], 0.0)  # column k of L: [n, *B]
+        cols.append(col)
+        inv.append(ik)
+        if k + 1 < n:
+            M = M - col[:, None] * col[None, :]
+    return jnp.stack(cols, axis=1), jnp.stack(inv, axis=0)
+
+
+def forward_unrolled(L: Array, inv_diag: Array, B: Array) -> Array:
+    """``L^{-1} B`` for lower-triangular ``L [n, n, *Bt]`` and ``B [n, *R, *Bt]`` (unrolled columns)."""
+    n = L.shape[0]
+    out = []
+    for k in range(n):
+        yk = B[k] * inv_diag[k]
+        out.append(yk)
+        if k + 1 < n:
+            B = B - _bcast(L[:, k], B.ndim) * yk[None]
+    return jnp.stack(out, axis=0)
+
+
+def backward_unrolled(L: Array, inv_diag: Array, y: Array) -> Array:
+    """``L^{-T} y`` for lower-triangular ``L [n, n, *Bt]`` and ``y [n, *Bt]`` (unrolled, last row first)."""
+    n = L.shape[0]
+    z = [None] * n
+    for k in reversed(range(n)):
+        acc = y[k]
+        for j in range(k + 1, n):
+            acc = acc - L[j, k] * z[j]
+        z[k] = acc * inv_diag[k]
+    return jnp.stack(z, axis=0)
+
+
+def cholesky_forward(A: Array, C: Array, rhs: Array, unroll: int = 1) -> tuple[Array, Array, Array, Array]:
     """Block Cholesky factorisation fused with the forward substitution (one ``lax.scan``).
 
     Args:
-      A, C: ``[nb, n, n]`` block-tridiagonal SPD matrix.
-      rhs: ``[nb, n]``.
+      A, C: ``[nb, n, n, *B]`` block-tridiagonal SPD matrices (``*B``: optional trailing batch axes).
+      rhs: ``[nb, n, *B]``.
+      unroll: ``lax.scan`` unroll factor.
 
     Returns:
-      ``(L, W, y)``: diagonal factors ``L [nb, n, n]`` (lower), sub-diagonal factors
-      ``W [nb, n, n]`` and ``y = L^{-1} rhs`` ``[nb, n]``.
+      ``(L, inv_diag, W, y)``: diagonal factors ``L [nb, n, n, *B]`` (lower) with the
+      reciprocals of their diagonals ``inv_diag [nb, n, *B]``, sub-diagonal factors
+      ``W_j = C_j L_{j-1}^{-T}`` ``[nb, n, n, *B]`` and ``y = L^{-1} rhs`` ``[nb, n, *B]``.
     """
-    n = A.shape[-1]
+    n = A.shape[1]
+    batch = A.shape[3:]
 
     def step(carry, blocks):
-        L_prev, y_prev = carry
+        L_prev, inv_prev, y_prev = carry
         A_j, C_j, r_j = blocks
-        W_j = solve_triangular(L_prev, C_j.T, lower=True).T  # C_j L_prev^{-T}
-        L_j = jnp.linalg.cholesky(A_j - W_j @ W_j.T)
-        y_j = solve_triangular(L_j, r_j - W_j @ y_prev, lower=True)
-        return (L_j, y_j), (L_j, W_j, y_j)
+        W_j = jnp.swapaxes(forward_unrolled(L_prev, inv_prev, jnp.swapaxes(C_j, 0, 1)), 0, 1)
+        S_j = A_j - jnp.sum(W_j[:, None] * W_j[None, :], axis=2)
+        L_j, inv_j = chol_unrolled(S_j)
+        y_j = forward_unrolled(L_j, inv_j, r_j - jnp.sum(W_j * y_prev[None], axis=1))
+        return (L_j, inv_j, y_j), (L_j, inv_j, W_j, y_j)
 
-    init = (jnp.eye(n, dtype=A.dtype), jnp.zeros((n,), A.dtype))
+    eye = jnp.broadcast_to(jnp.eye(n, dtype=A.dtype).reshape((n, n) + (1,) * len(batch)), (n, n) + batch)
+    init = (eye, jnp.ones((n,) + batch, A.dtype), jnp.zeros((n,) + batch, A.dtype))
     with jax.named_scope("factorisation"):
-        _, (L, W, y) = jax.lax.scan(step, init, (A, C, rhs))
-    return L, W, y
+        _, (L, inv, W, y) = jax.lax.scan(step, init, (A, C, rhs), unroll=unroll)
+    return L, inv, W, y
 
 
-def backward(L: Array, W: Array, y: Array) -> Array:
+def backward(L: Array, inv_diag: Array, W: Array, y: Array, unroll: int = 1) -> Array:
     """Backward substitution ``z = L^{-T} y`` of the block factor (a reverse ``lax.scan``)."""
-    n = L.shape[-1]
-    W_next = jnp.concatenate([W[1:], jnp.zeros((1, n, n), W.dtype)], axis=0)
+    W_next = jnp.concatenate([W[1:], jnp.zeros_like(W[:1])], axis=0)
 
     def step(z_next, blocks):
-        L_j, Wn_j, y_j = blocks
-        z_j = solve_triangular(L_j, y_j - Wn_j.T @ z_next, lower=True, trans=1)
+        L_j, inv_j, Wn_j, y_j = blocks
+        z_j = backward_unrolled(L_j, inv_j, y_j - jnp.sum(Wn_j * z_next[:, None], axis=0))
         return z_j, z_j
 
     with jax.named_scope("back_substitution"):
-        _, z = jax.lax.scan(step, jnp.zeros((n,), y.dtype), (L, W_next, y), reverse=True)
+        _, z = jax.lax.scan(step, jnp.zeros_like(y[0]), (L, inv_diag, W_next, y), reverse=True, unroll=unroll)
     return z
 
 
-def solve_block_tridiagonal(A: Array, C: Array, rhs: Array) -> Array:
-    """Solve ``M z = rhs`` for the SPD block-tridiagonal ``M = (A, C)``; ``rhs``/result ``[nb, n]``."""
-    L, W, y = cholesky_forward(A, C, rhs)
-    return backward(L, W, y)
+def solve_block_tridiagonal(A: Array, C: Array, rhs: Array, unroll: int = 1) -> Array:
+    """Solve ``M z = rhs`` for SPD block-tridiagonal ``M = (A, C)``: ``A, C [nb, n, n, *B]``, ``rhs``/result ``[nb, n, *B]``."""
+    L, inv, W, y = cholesky_forward(A, C, rhs, unroll)
+    return backward(L, inv, W, y, unroll)
 
 
-def solve_banded(D: Array, L1: Array, L2: Array, rhs: Array, block_size: int) -> Array:
-    """Solve the per-step banded SPD system (bands ``[S, 2, 2]``, ``rhs [S, 2]``) -> ``[S, 2]``."""
+def solve_banded(D: Array, L1: Array, L2: Array, rhs: Array, block_size: int, unroll: int = 1) -> Array:
+    """Solve one per-step banded SPD system (bands ``[S, 2, 2]``, ``rhs [S, 2]``) -> ``[S, 2]``."""
     A, C = bands_to_blocks(D, L1, L2, block_size)
     S = rhs.shape[0]
-    z = solve_block_tridiagonal(A, C, rhs.reshape(S // block_size, 2 * block_size))
+    z = solve_block_tridiagonal(A, C, rhs.reshape(S // block_size, 2 * block_size), unroll)
     return z.reshape(S, 2)
+
+
+def solve_banded_batch(D: Array, L1: Array, L2: Array, rhs: Array, block_size: int, unroll: int = 1) -> Array:
+    """:func:`solve_banded` for a batch (leading axis ``N``: bands ``[N, S, 2, 2]``, ``rhs [N, S, 2]``).
+
+    The blocks are laid out batch-last (``[nb, n, n, N]``) so that every elementwise op
+    of the unrolled block formulas runs over the batch as contiguous vector lanes.
+    """
+    N, S = rhs.shape[:2]
+    nb, n = S // block_size, 2 * block_size
+    A, C = jax.vmap(lambda d, l1, l2: bands_to_blocks(d, l1, l2, block_size))(D, L1, L2)
+    A, C = (jnp.moveaxis(m, 0, -1) for m in (A, C))  # [nb, n, n, N]
+    r = jnp.moveaxis(rhs.reshape(N, nb, n), 0, -1)  # [nb, n, N]
+    z = solve_block_tridiagonal(A, C, r, unroll)
+    return jnp.moveaxis(z, -1, 0).reshape(N, S, 2)

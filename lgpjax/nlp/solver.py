@@ -107,7 +107,7 @@ class SolverOptions:
     line_search_steps: int = 6
     tol: float = DEFAULT_TOL
     dtype: str = "float64"
-    block_size: int = 4
+    block_size: int = 2
     hessian: str = "hybrid"
     mu_init: float = 1e3
     mu_increase: float = 10.0
@@ -258,20 +258,95 @@ def merit(x: Array, st: SolverState, p: ProblemBatch) -> Array:
     return temporal + jnp.sum(local**2) + jnp.sum(eq**2)
 
 
-def _local_derivatives(res_fn, x, hessian: str, exact=True):
-    """``(value, grad [2], hess [2, 2])`` of ``sum(res_fn(x)^2)`` for a 2-vector ``x``."""
-    if hessian == "gauss_newton":
-        r = res_fn(x)
-        J = jax.jacfwd(res_fn)(x)
-        return jnp.sum(r**2), 2.0 * J.T @ r, 2.0 * J.T @ J
-    phi = lambda y: jnp.sum(res_fn(y) ** 2)  # noqa: E731
-    value, grad = jax.value_and_grad(phi)(x)
-    hess = jax.hessian(phi)(x)
+def _project(H: Array, hessian: str, exact) -> Array:
+    """Per-step 2x2 Hessians ``[..., 2, 2]`` per the ``hessian`` mode (GN handled by the caller)."""
+    if hessian == "exact" or hessian == "gauss_newton":
+        return H
+    P = jax.vmap(_psd_2x2)(H.reshape(-1, 2, 2)).reshape(H.shape)
     if hessian == "newton":
-        return value, grad, _psd_2x2(hess)
-    if hessian == "exact":
-        return value, grad, hess
-    return value, grad, jnp.where(exact, hess, _psd_2x2(hess))  # hybrid
+        return P
+    return jnp.where(exact, H, P)  # hybrid
+
+
+def step_derivatives(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
+    """Closed-form value ``[S]``, gradient ``[S, 2]`` and 2x2 Hessian ``[S, 2, 2]`` of the per-step terms.
+
+    Per step, ``phi(d) = P(d) + mu/2 q^2`` with ``P = w_obs dt exp(-alpha d)`` (the
+    obstacle potential) and ``q = max(0, margin - d + lam/mu)`` (PHR term), so
+    ``phi' = -alpha P - mu q``, ``phi'' = alpha^2 P + mu [q > 0]``; chain rule through
+    the smooth distance ``d(x)``: ``grad = phi' grad d``, exact
+    ``hess = phi'' grad d grad d^T + phi' hess d``; Gauss-Newton
+    ``hess = (alpha^2/2 P + mu [q > 0]) grad d grad d^T`` (``2 J^T J`` of the two residuals).
+    """
+    valid = terms.step_mask(p)
+    active = terms.active_obstacles(p)
+    _, _, obs_scale = terms.residual_scales(p)
+    d, gd, Hd = jax.vmap(
+        lambda xs, a: terms.smooth_distance_derivatives(xs, p.obs_center, p.obs_radius, a, p.robot_radius, p.gamma)
+    )(x, active)
+    P = obs_scale**2 * jnp.exp(-p.alpha * d)
+    mu, lam = st.mu_in, st.lam_in
+    q = jnp.maximum(0.0, p.margin - d + lam / mu)
+    on = (q > 0).astype(x.dtype)
+    value = P + 0.5 * mu * q * q
+    d1 = -p.alpha * P - mu * q
+    gg = gd[:, :, None] * gd[:, None, :]
+    if hessian == "gauss_newton":
+        H = (0.5 * p.alpha**2 * P + mu * on)[:, None, None] * gg
+    else:
+        d2 = p.alpha**2 * P + mu * on
+        H = _project(d2[:, None, None] * gg + d1[:, None, None] * Hd, hessian, st.exact)
+    grad = d1[:, None] * gd
+    m = valid.astype(x.dtype)
+    return value * m, grad * m[:, None], H * m[:, None, None]
+
+
+def waypoint_derivatives(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
+    """Closed-form value ``[K]``, gradient ``[K, 2]``, Hessian ``[K, 2, 2]`` of ``mu/2 (h + lam/mu)^2``.
+
+    With ``e = h + lam/mu``: ``grad = mu e u``, exact ``hess = mu u u^T + mu e hess h``,
+    Gauss-Newton ``hess = mu u u^T``.
+    """
+    h, u, Hh = jax.vmap(terms.waypoint_derivatives)(terms.waypoint_points(x, p), p.wp_center, p.wp_radius)
+    mu, lam = st.mu_eq, st.lam_eq
+    e = h + lam / mu
+    uu = u[:, :, None] * u[:, None, :]
+    H = mu[:, None, None] * uu
+    if hessian != "gauss_newton":
+        H = _project(H + (mu * e)[:, None, None] * Hh, hessian, st.exact)
+    m = p.wp_mask.astype(x.dtype)
+    return 0.5 * mu * e * e * m, (mu * e * m)[:, None] * u, H * m[:, None, None]
+
+
+def temporal_bands(p: ProblemBatch):
+    """Constant bands ``(D, L1, L2)`` ``[S, 2, 2]`` of the temporal terms' exact Hessian ``2 J^T J``.
+
+    Window ``s`` (steps ``s-2, s-1, s``) has residual coefficients ``a (1, -2, 1)``
+    (acceleration, ``a = sqrt(w_acc dt)/dt^2``) and ``v (0, -1, 1)`` (velocity), the same
+    for both coordinates; window ``s`` contributes ``2 (a^2 c_p c_q + v^2 e_p e_q) I`` to
+    block ``(s-2+p, s-2+q)``. Windows past ``T`` are masked out.
+    """
+    acc, vel, _ = terms.residual_scales(p)
+    m = terms.step_mask(p).astype(p.init.dtype)
+    ca = jnp.array([1.0, -2.0, 1.0], p.init.dtype)
+    cv = jnp.array([0.0, -1.0, 1.0], p.init.dtype)
+    Hw = 2.0 * (acc**2 * ca[:, None] * ca[None, :] + vel**2 * cv[:, None] * cv[None, :])  # [3, 3]
+    eye = jnp.eye(2, dtype=p.init.dtype)
+    Dsc = m * Hw[2, 2] + _shift(m, 1) * Hw[1, 1] + _shift(m, 2) * Hw[0, 0]
+    L1sc = m * Hw[2, 1] + _shift(m, 1) * Hw[1, 0]
+    L2sc = m * Hw[2, 0]
+    return Dsc[:, None, None] * eye, L1sc[:, None, None] * eye, L2sc[:, None, None] * eye
+
+
+def temporal_gradient(r: Array, p: ProblemBatch) -> Array:
+    """Gradient ``2 J^T r`` ``[S, 2]`` of the temporal terms from their residuals ``r [S, 4]`` (masked)."""
+    acc, vel, _ = terms.residual_scales(p)
+    ra, rv = r[:, :2], r[:, 2:]
+    # window s touches x_s (coef a, v), x_{s-1} (-2a, -v), x_{s-2} (a, 0)
+    g_self = acc * ra + vel * rv
+    g_prev = -2.0 * acc * ra - vel * rv
+    g_prev2 = acc * ra
+    return 2.0 * (g_self + _shift(g_prev, 1) + _shift(g_prev2, 2))
 
 
 def newton_system(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
@@ -279,35 +354,17 @@ def newton_system(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
 
     ``hessian`` selects the per-step 2x2 Hessians (module docstring); for ``"hybrid"``
     the exact ones are used where ``st.exact`` is True, the PSD-projected ones elsewhere.
+    All derivatives are closed-form (:func:`temporal_bands`, :func:`step_derivatives`,
+    :func:`waypoint_derivatives`).
     """
     valid = terms.step_mask(p)
-    acc, vel, _ = terms.residual_scales(p)
     with jax.named_scope("jacobians"):
-        W = terms.windows(x, p.x0)
-        fn = lambda w: terms.temporal_residual(w, acc, vel)  # noqa: E731
-        r = terms.over_steps(fn)(W) * valid[:, None]  # [S, 4]
-        J = terms.over_steps(jax.jacfwd(fn))(W) * valid[:, None, None, None]  # [S, 4, 3, 2]
-        Hw = 2.0 * jnp.einsum("iras,irbt->iabst", J, J)  # [S, 3, 3, 2, 2]
-        Gw = 2.0 * jnp.einsum("iras,ir->ias", J, r)  # [S, 3, 2]
-        D = Hw[:, 2, 2] + _shift(Hw[:, 1, 1], 1) + _shift(Hw[:, 0, 0], 2)
-        L1 = Hw[:, 2, 1] + _shift(Hw[:, 1, 0], 1)
-        L2 = Hw[:, 2, 0]
-        grad = Gw[:, 2] + _shift(Gw[:, 1], 1) + _shift(Gw[:, 0], 2)
+        r = terms.temporal_residuals(x, p)  # [S, 4], masked
+        D, L1, L2 = temporal_bands(p)
+        grad = temporal_gradient(r, p)
         value = jnp.sum(r**2)
-
-        active = terms.active_obstacles(p)
-
-        def step_terms(xs, a, lam, mu, v):
-            return _local_derivatives(lambda y: _step_residuals(y, a, lam, mu, v, p), xs, hessian, st.exact)
-
-        v_s, g_s, H_s = terms.over_steps(step_terms)(x, active, st.lam_in, st.mu_in, valid)
-
-        def wp_terms(xk, c, rad, lam, mu, m):
-            return _local_derivatives(lambda y: _waypoint_residual(y, c, rad, lam, mu, m), xk, hessian, st.exact)
-
-        v_k, g_k, H_k = terms.over_steps(wp_terms)(
-            terms.waypoint_points(x, p), p.wp_center, p.wp_radius, st.lam_eq, st.mu_eq, p.wp_mask
-        )
+        v_s, g_s, H_s = step_derivatives(x, st, p, hessian)
+        v_k, g_k, H_k = waypoint_derivatives(x, st, p, hessian)
         idx = p.wp_step - 1
         D = (D + H_s).at[idx].add(H_k)
         grad = (grad + g_s).at[idx].add(g_k)
@@ -318,14 +375,18 @@ def newton_system(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
     return D, L1, L2, grad, value
 
 
-def _newton_step(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> SolverState:
-    """One damped Newton step with the vectorised line search (no-op when the problem is done)."""
+def _damped_system(st: SolverState, p: ProblemBatch, opts: SolverOptions):
+    """Damped Newton system of one problem: bands ``(D + damping, L1, L2)``, gradient, merit."""
     D, L1, L2, grad, m0 = newton_system(st.x, st, p, opts.hessian)
     eye = jnp.eye(2, dtype=D.dtype)
     diag = jnp.diagonal(D, axis1=1, axis2=2)  # [S, 2]
     floor = 1e-9 * (jnp.max(diag) + 1.0)
     D_damped = D + st.damping * (diag[:, :, None] * eye + floor * eye)
-    dx = -banded.solve_banded(D_damped, L1, L2, grad, opts.block_size)
+    return D_damped, L1, L2, grad, m0
+
+
+def _accept_step(st: SolverState, p: ProblemBatch, opts: SolverOptions, dx: Array, grad: Array, m0: Array) -> SolverState:
+    """Line search along ``dx`` and the damping / hybrid-Hessian / inner-stop bookkeeping of one problem."""
     slope = jnp.sum(grad * dx)  # < 0 for a descent direction
 
     with jax.named_scope("line_search"):
@@ -353,6 +414,24 @@ def _newton_step(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> Solve
     frozen = st.done | st.inner_done
     new = st._replace(x=x_new, damping=damping, exact=exact, inner_done=inner_done, iterations=st.iterations + 1)
     return jax.tree.map(lambda old, nw: jnp.where(frozen, old, nw), st, new)
+
+
+def _newton_step_batch(st: SolverState, batch: ProblemBatch, opts: SolverOptions) -> SolverState:
+    """One damped Newton step of every problem of a batch (no-op for problems that are done).
+
+    Assembly and line search are ``vmap``ped per problem; the banded solve runs on the
+    whole batch at once, batch-last (:func:`lgpjax.nlp.banded.solve_banded_batch`).
+    """
+    D, L1, L2, grad, m0 = jax.vmap(lambda s, p: _damped_system(s, p, opts))(st, batch)
+    dx = -banded.solve_banded_batch(D, L1, L2, grad, opts.block_size)
+    return jax.vmap(lambda s, p, d, g, m: _accept_step(s, p, opts, d, g, m))(st, batch, dx, grad, m0)
+
+
+def _newton_step(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> SolverState:
+    """One damped Newton step of a single problem (no leading batch axis; for profiling and tests)."""
+    one = lambda a: a[None]  # noqa: E731
+    out = _newton_step_batch(jax.tree.map(one, st), jax.tree.map(one, p), opts)
+    return jax.tree.map(lambda a: a[0], out)
 
 
 def _outer_update(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> SolverState:
@@ -450,7 +529,7 @@ def _init_state(p: ProblemBatch, opts: SolverOptions) -> SolverState:
 def run_iterations(batch: ProblemBatch, opts: SolverOptions) -> SolverState:
     """The outer x inner loops over a whole (device) batch; returns the final per-problem states."""
     state = jax.vmap(lambda p: _init_state(p, opts))(batch)
-    newton = jax.vmap(lambda s, p: _newton_step(s, p, opts))
+    newton = lambda s, b: _newton_step_batch(s, b, opts)  # noqa: E731
     outer = jax.vmap(lambda s, p: _outer_update(s, p, opts))
 
     def inner_cond(carry):

@@ -195,3 +195,49 @@ def max_violation(x: Array, p: ProblemBatch) -> Array:
     h = jnp.max(jnp.abs(equality_residuals(x, p)), initial=0.0)
     g = jnp.max(jnp.maximum(inequality_residuals(x, p), 0.0), initial=0.0)
     return jnp.maximum(h, g)
+
+
+# --- closed-form derivatives (used by the solver; checked against autodiff and finite differences) ---
+
+
+def smooth_distance_derivatives(
+    x: Array, centers: Array, radii: Array, active: Array, robot_radius: Array, gamma: Array
+) -> tuple[Array, Array, Array]:
+    """``(d, grad d [2], hess d [2, 2])`` of :func:`smooth_distance` in closed form.
+
+    With ``u_i = (x - c_i) / ||x - c_i||`` and the soft-min weights
+    ``w_i = exp(-gamma d_i) / sum_j exp(-gamma d_j)`` (0 for inactive obstacles):
+    ``grad d = sum_i w_i u_i = g`` and
+    ``hess d = sum_i w_i (I - u_i u_i^T) / ||x - c_i|| - gamma (sum_i w_i u_i u_i^T - g g^T)``.
+    All zero (and ``d = FAR``) when no obstacle is active; NaN-free at ``x = c_i``
+    (that obstacle's direction and curvature are taken as 0 there).
+    """
+    delta = x[None, :] - centers  # [M, 2]
+    norm = safe_norm(delta)
+    inv = jnp.where(norm > 0, 1.0 / jnp.where(norm > 0, norm, 1.0), 0.0)
+    u = delta * inv[:, None]
+    d_i = jnp.where(active, norm - radii - robot_radius, FAR)
+    z = -gamma * d_i
+    z_max = jnp.max(z)
+    e = jnp.where(active, jnp.exp(z - z_max), 0.0)
+    total = jnp.sum(e)
+    any_active = total > 0
+    w = e / jnp.where(any_active, total, 1.0)
+    d = jnp.where(any_active, -(z_max + jnp.log(jnp.where(any_active, total, 1.0))) / gamma, FAR)
+    g = jnp.sum(w[:, None] * u, axis=0)
+    uu = u[:, :, None] * u[:, None, :]  # [M, 2, 2]
+    eye = jnp.eye(2, dtype=x.dtype)
+    curv = jnp.sum((w * inv)[:, None, None] * (eye - uu), axis=0)
+    spread = jnp.sum(w[:, None, None] * uu, axis=0) - g[:, None] * g[None, :]
+    H = curv - gamma * spread
+    return d, g, H
+
+
+def waypoint_derivatives(x: Array, center: Array, radius: Array) -> tuple[Array, Array, Array]:
+    """``(h, grad h, hess h)`` of :func:`waypoint_residual`: ``grad h = u``, ``hess h = (I - u u^T) / ||x - c||``."""
+    delta = x - center
+    norm = safe_norm(delta)
+    inv = jnp.where(norm > 0, 1.0 / jnp.where(norm > 0, norm, 1.0), 0.0)
+    u = delta * inv
+    H = inv * (jnp.eye(2, dtype=x.dtype) - u[:, None] * u[None, :])
+    return norm - radius, u, H
