@@ -5,6 +5,7 @@ Subcommands::
     python bench/nlp.py single   [--seed S] [--repeats R] [--ipopt-repeats R]
     python bench/nlp.py batch64  [--n 64] [--seed S] [--repeats R]
     python bench/nlp.py gpu      [--n 4096] [--repeats R] [--ipopt-seconds-per-nlp S] [--dtype float32|float64]
+                                 [--block-size B] [--linear-solver scan|cyclic|lapack]
     python bench/nlp.py all      (single, batch64, then gpu with its --n)
 
 * ``single``: one NLP of T = 450 (16-action skeleton, 8 obstacles incl. 3 humans,
@@ -15,7 +16,7 @@ Subcommands::
 * ``batch64``: 64 NLPs of mixed T in 60..450 (:func:`mixed_batch_problems`): one
   ``solve_problems`` call (bucketed) against IPOPT solving them one after the
   other. Target: >= 100x IPOPT's sequential throughput.
-* ``gpu``: ``--n`` NLPs of T = 450 in one call of the jitted core on a prebuilt
+* ``gpu``: ``--n`` NLPs of T = 450 in one call of ``solver.solve_device`` on a prebuilt
   device batch: compile time, median time after compile, NLPs/s, and a
   memory-traffic model (bytes per solve, below) against the device's bandwidth.
   Runs without CasADi; the IPOPT reference is ``--ipopt-seconds-per-nlp`` or the
@@ -266,7 +267,7 @@ def run_gpu(args) -> dict:
 
     hw = hardware()
     _print_hardware(hw)
-    options = solver.SolverOptions(dtype=args.dtype, block_size=args.block_size)
+    options = solver.SolverOptions(dtype=args.dtype, block_size=args.block_size, linear_solver=args.linear_solver)
     start = time.perf_counter()
     rng = np.random.default_rng(args.seed)
     problems = [
@@ -276,15 +277,15 @@ def run_gpu(args) -> dict:
     batch = build_batch(problems, step_multiple=options.step_multiple)
     host_s = time.perf_counter() - start
     S, K, M = batch.init.shape[-2], len(problems[0].waypoints), max(len(p.obstacles) for p in problems)
-    print(f"gpu: {args.n} NLPs of T=450 (padded steps {S}), dtype {args.dtype}, block {args.block_size}; "
+    print(f"gpu: {args.n} NLPs of T=450 (padded steps {S}), dtype {args.dtype}, block {args.block_size}, "
+          f"{args.linear_solver}; "
           f"host instance + batch build {host_s:.2f} s")
-    core = getattr(solver, "_solve_jit", None)
     with jax.enable_x64(args.dtype == "float64"):
         device_batch = solver.to_device(batch, args.dtype)
         jax.block_until_ready(device_batch)
 
         def call():
-            out = core(device_batch, options) if core is not None else solver.solve(batch, options)
+            out = solver.solve_device(device_batch, options)
             return jax.block_until_ready(out)
 
         start = time.perf_counter()
@@ -314,7 +315,7 @@ def run_gpu(args) -> dict:
     ipopt_s, source = _ipopt_reference(args)
     record = {
         "n": args.n, "T": 450, "padded_steps": S, "waypoints": K, "obstacles": M, "dtype": args.dtype,
-        "block_size": args.block_size, "hardware": hw, "host_build_s": host_s,
+        "block_size": args.block_size, "linear_solver": args.linear_solver, "hardware": hw, "host_build_s": host_s,
         "jax": {"first_call_s": first, "compile_s_estimate": first - median, "median_s": median, "times_s": times,
                 "nlps_per_s": args.n / median, "iterations_max": iterations, "statuses": statuses,
                 "feasible": int(np.sum(out.feasible)), "max_violation": float(np.max(out.max_violation))},
@@ -348,6 +349,8 @@ def main(argv=None) -> int:
         p.add_argument("--n", type=int, default=4096, help="gpu: number of NLPs")
         p.add_argument("--dtype", choices=("float32", "float64"), default="float32")
         p.add_argument("--block-size", type=int, default=8)
+        p.add_argument("--linear-solver", choices=("scan", "cyclic", "lapack"), default="scan",
+                       help="banded solve: sequential block Cholesky or cyclic reduction")
         p.add_argument("--ipopt-seconds-per-nlp", type=float, default=None)
     batch.add_argument("--n", dest="batch_n", type=int, default=64, help="number of NLPs")
     args = parser.parse_args(argv)

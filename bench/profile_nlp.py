@@ -3,7 +3,7 @@
 Usage::
 
     python bench/profile_nlp.py [--problems mixed|single] [--n 64] [--dtype float64]
-        [--block-size 4] [--out out/profile_nlp] [--no-trace] [--json PATH]
+        [--block-size 2] [--linear-solver scan|cyclic|lapack] [--out out/profile_nlp] [--no-trace] [--json PATH]
 
 Writes a trace of one solve (after compile) to ``--out`` (viewable in Perfetto /
 TensorBoard; the default lies under the git-ignored ``out/``), then prints:
@@ -13,8 +13,9 @@ TensorBoard; the default lies under the git-ignored ``out/``), then prints:
   device->host result) separately;
 * the stages of one Newton step, each jitted alone on the same batch and timed with
   ``block_until_ready``: residuals + Jacobians + band assembly (``newton_system``),
-  factorisation + substitution (``solve_banded``), the line search (merit at every
-  candidate step) and the outer (multiplier) update; multiplied by the iteration counts
+  factorisation + substitution (``solve_banded_batch``), the line search (merit at the
+  full step, which is all a step evaluates unless a problem rejects it; and at every
+  candidate, the worst case) and the outer (multiplier) update; multiplied by the iteration counts
   the solve actually used, they estimate where the solve's time goes.
 
 The stage functions are the solver's own (``lgpjax.nlp.solver`` / ``banded``); the
@@ -55,7 +56,8 @@ def main() -> None:
     parser.add_argument("--problems", choices=("mixed", "single"), default="mixed")
     parser.add_argument("--n", type=int, default=64, help="number of problems (mixed) or copies (single)")
     parser.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    parser.add_argument("--block-size", type=int, default=4)
+    parser.add_argument("--block-size", type=int, default=2)
+    parser.add_argument("--linear-solver", choices=("scan", "cyclic", "lapack"), default="scan")
     parser.add_argument("--step-multiple", type=int, default=64)
     parser.add_argument("--out", default="out/profile_nlp", help="trace directory (git-ignored by default)")
     parser.add_argument("--no-trace", action="store_true")
@@ -66,7 +68,9 @@ def main() -> None:
         problems = [single_benchmark_problem()] * args.n
     else:
         problems = mixed_batch_problems(args.n)
-    opts = solver.SolverOptions(dtype=args.dtype, block_size=args.block_size, step_multiple=args.step_multiple)
+    opts = solver.SolverOptions(
+        dtype=args.dtype, block_size=args.block_size, step_multiple=args.step_multiple, linear_solver=args.linear_solver
+    )
     host_batch = build_batch(problems, step_multiple=args.step_multiple)
     S, K, M = host_batch.bucket
     report: dict = {
@@ -112,18 +116,18 @@ def main() -> None:
         state = state._replace(exact=jnp.ones_like(state.exact))
         system = jax.jit(jax.vmap(lambda s, p: solver.newton_system(s.x, s, p, opts.hessian)))
         D, L1, L2, grad, _ = system(state, batch)
-        linear = jax.jit(lambda d, l1, l2, g: banded.solve_banded_batch(d + 1e-6 * jnp.eye(2), l1, l2, g, opts.block_size))
+        linear = jax.jit(lambda d, l1, l2, g: banded.solve_banded_batch(d + 1e-6 * jnp.eye(2), l1, l2, g, opts.block_size, opts.linear_solver))
         dx = linear(D, L1, L2, grad)
         alphas = 0.5 ** jnp.arange(opts.line_search_steps, dtype=D.dtype)
-        search = jax.jit(
-            jax.vmap(lambda s, p, d: jax.vmap(lambda a: solver.merit(s.x + a * d, s, p))(alphas))
-        )
+        search = jax.jit(jax.vmap(lambda s, p, d: solver.line_merits(s, p, d, alphas[:1])))
+        search_all = jax.jit(jax.vmap(lambda s, p, d: solver.line_merits(s, p, d, alphas)))
         update = jax.jit(jax.vmap(lambda s, p: solver._outer_update(s, p, opts)))
         step = jax.jit(lambda s, b: solver._newton_step_batch(s, b, opts))
         stages = {
             "residuals_jacobians_assembly": _time(system, state, batch),
             "factorisation_and_substitution": _time(linear, D, L1, L2, grad),
             "line_search": _time(search, state, batch, dx),
+            "line_search_all_candidates": _time(search_all, state, batch, dx),
             "whole_newton_step": _time(step, state, batch),
             "outer_update": _time(update, state, batch),
         }
@@ -132,7 +136,7 @@ def main() -> None:
     estimate = {
         name: t * (n_outer if name == "outer_update" else steps)
         for name, t in stages.items()
-        if name != "whole_newton_step"
+        if name not in ("whole_newton_step", "line_search_all_candidates")
     }
     report["stage_s_estimated_in_solve"] = estimate
 

@@ -107,3 +107,58 @@ def test_block_size_must_divide_steps():
     D = jnp.zeros((10, 2, 2))
     with pytest.raises(ValueError, match="block_size"):
         banded.bands_to_blocks(D, D, D, 4)
+
+
+def test_unrolled_small_block_cholesky_and_substitutions_match_numpy():
+    """chol_unrolled / forward_unrolled / backward_unrolled on blocks with a trailing batch axis vs numpy."""
+    rng = np.random.default_rng(21)
+    n, N = 6, 5
+    G = rng.normal(size=(N, n, n))
+    M = G @ np.swapaxes(G, 1, 2) + 0.1 * np.eye(n)  # SPD
+    b = rng.normal(size=(N, n))
+    Mt, bt = np.moveaxis(M, 0, -1), np.moveaxis(b, 0, -1)  # batch last
+    L, inv = jax.jit(banded.chol_unrolled)(jnp.asarray(Mt))
+    L = np.moveaxis(np.asarray(L), -1, 0)
+    np.testing.assert_allclose(L, np.linalg.cholesky(M), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.moveaxis(np.asarray(inv), -1, 0), 1.0 / np.diagonal(L, axis1=1, axis2=2), rtol=1e-12)
+    Lt = jnp.asarray(np.moveaxis(L, 0, -1))
+    y = np.moveaxis(np.asarray(banded.forward_unrolled(Lt, inv, jnp.asarray(bt))), -1, 0)
+    z = np.moveaxis(np.asarray(banded.backward_unrolled(Lt, inv, jnp.asarray(np.moveaxis(y, 0, -1)))), -1, 0)
+    for i in range(N):
+        np.testing.assert_allclose(y[i], np.linalg.solve(L[i], b[i]), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(z[i], np.linalg.solve(M[i], b[i]), rtol=1e-9, atol=1e-11)
+    # an indefinite block gives NaN (the solver rejects such a step)
+    bad = np.diag([1.0, -1.0, 1.0])[:, :, None]
+    L_bad, _ = banded.chol_unrolled(jnp.asarray(bad))
+    assert np.isnan(np.asarray(L_bad)).any()
+
+
+@pytest.mark.parametrize("block_size, method", [(2, "scan"), (4, "scan"), (4, "lapack")])
+def test_batched_batch_last_solve_matches_dense_solve(block_size, method):
+    rng = np.random.default_rng(30 + block_size)
+    N, S = 4, 32
+    bands = [random_bands(rng, S, scale=rng.uniform(0.1, 10)) for _ in range(N)]
+    D, L1, L2 = (np.stack(x) for x in zip(*bands))
+    rhs = rng.normal(size=(N, S, 2))
+    z = jax.jit(banded.solve_banded_batch, static_argnums=(4, 5))(*(jnp.asarray(a) for a in (D, L1, L2, rhs)), block_size, method)
+    for i in range(N):
+        ref = np.linalg.solve(dense_from_bands(D[i], L1[i], L2[i]), rhs[i].ravel())
+        np.testing.assert_allclose(np.asarray(z[i]).ravel(), ref, rtol=1e-8, atol=1e-10 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("S, block_size", [(12, 2)])
+def test_cyclic_reduction_matches_dense_solve(S, block_size):
+    """Block cyclic reduction (6 blocks, padded to 8) vs the dense solve, batched and single."""
+    rng = np.random.default_rng(40 + S)
+    N = 3
+    bands = [random_bands(rng, S, scale=rng.uniform(0.1, 10)) for _ in range(N)]
+    D, L1, L2 = (np.stack(x) for x in zip(*bands))
+    rhs = rng.normal(size=(N, S, 2))
+    z = jax.jit(banded.solve_banded_batch, static_argnums=(4, 5))(
+        *(jnp.asarray(a) for a in (D, L1, L2, rhs)), block_size, "cyclic"
+    )
+    for i in range(N):
+        ref = np.linalg.solve(dense_from_bands(D[i], L1[i], L2[i]), rhs[i].ravel())
+        np.testing.assert_allclose(np.asarray(z[i]).ravel(), ref, rtol=1e-8, atol=1e-10 * np.abs(ref).max())
+    one = jax.jit(banded.solve_banded, static_argnums=(4, 5))(*(jnp.asarray(a[0]) for a in (D, L1, L2, rhs)), block_size, "cyclic")
+    np.testing.assert_allclose(np.asarray(one), np.asarray(z[0]), rtol=1e-12, atol=1e-14)

@@ -229,7 +229,7 @@ def test_padded_steps_do_not_change_the_solution():
 
 @pytest.mark.parametrize(
     "field, value",
-    [("dtype", "float16"), ("block_size", 3), ("violation_target", 2.0), ("block_size", 1), ("hessian", "bfgs"), ("tol", 0.0), ("outer_iterations", 0)],
+    [("dtype", "float16"), ("block_size", 3), ("linear_solver", "dense"), ("violation_target", 2.0), ("block_size", 1), ("hessian", "bfgs"), ("tol", 0.0), ("outer_iterations", 0)],
 )
 def test_bad_options_are_config_errors(field, value):
     with pytest.raises(ConfigError, match=field):

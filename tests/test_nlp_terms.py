@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -226,6 +228,53 @@ def test_newton_system_hessian_is_psd_and_gradient_matches_fd_of_merit():
     np.testing.assert_allclose(np.asarray(grad).ravel(), fd.ravel(), rtol=1e-5, atol=1e-5 * np.abs(fd).max())
 
 
+def test_closed_form_exact_step_hessians_match_autodiff_of_the_merit():
+    """step/waypoint derivatives ("exact") == jax.grad / jax.hessian of the per-step merit terms (autodiff)."""
+    rng = np.random.default_rng(5)
+    prob = random_problem(rng, 13, 3, 2)
+    batch = build_batch([prob], step_multiple=16)
+    p = one(solver.to_device(batch))
+    S, K = batch.bucket.steps, batch.bucket.waypoints
+    st = solver._init_state(p, solver.SolverOptions(step_multiple=16))
+    st = st._replace(
+        lam_in=jnp.asarray(rng.uniform(0, 5, S)), mu_in=jnp.full(S, 50.0),
+        lam_eq=jnp.asarray(rng.uniform(-5, 5, K)), mu_eq=jnp.full(K, 300.0),
+    )
+    X = jnp.asarray(batch.init[0] + rng.normal(0, 0.2, (S, 2)))
+    _, _, obs = terms.residual_scales(p)
+    active = terms.active_obstacles(p)
+    valid = terms.step_mask(p)
+
+    def phi_step(xs, a, lam, mu, v):
+        d = terms.smooth_distance(xs, p.obs_center, p.obs_radius, a, p.robot_radius, p.gamma)
+        q = jnp.maximum(0.0, p.margin - d + lam / mu)
+        return jnp.where(v, obs**2 * jnp.exp(-p.alpha * d) + 0.5 * mu * q * q, 0.0)
+
+    args = (X, active, st.lam_in, st.mu_in, valid)
+    v, g, H = jax.jit(solver.step_derivatives, static_argnums=3)(X, st, p, "exact")
+    np.testing.assert_allclose(v, jax.jit(jax.vmap(phi_step))(*args), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(g, jax.jit(jax.vmap(jax.grad(phi_step)))(*args), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(H, jax.jit(jax.vmap(jax.hessian(phi_step)))(*args), rtol=1e-8, atol=1e-8 * np.abs(H).max())
+
+    def phi_wp(xk, c, r, lam, mu, m):
+        e = terms.waypoint_residual(xk, c, r) + lam / mu
+        return jnp.where(m, 0.5 * mu * e * e, 0.0)
+
+    wargs = (terms.waypoint_points(X, p), p.wp_center, p.wp_radius, st.lam_eq, st.mu_eq, p.wp_mask)
+    v, g, H = jax.jit(solver.waypoint_derivatives, static_argnums=3)(X, st, p, "exact")
+    np.testing.assert_allclose(v, jax.jit(jax.vmap(phi_wp))(*wargs), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(g, jax.jit(jax.vmap(jax.grad(phi_wp)))(*wargs), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(H, jax.jit(jax.vmap(jax.hessian(phi_wp)))(*wargs), rtol=1e-8, atol=1e-8 * np.abs(H).max())
+
+    # the line search's merit (quadratic temporal part) == the merit at each candidate
+    dx = jnp.asarray(rng.normal(0, 0.05, (S, 2)))
+    alphas = jnp.asarray([1.0, 0.5, 0.25])
+    got = jax.jit(solver.line_merits)(st._replace(x=X), p, dx, alphas)
+    merit = jax.jit(solver.merit)
+    ref = [float(merit(X + a * dx, st, p)) for a in (1.0, 0.5, 0.25)]
+    np.testing.assert_allclose(got, ref, rtol=1e-12)
+
+
 # --- ranking ------------------------------------------------------------------------------
 
 
@@ -248,6 +297,10 @@ def test_ranking_costs_match_numpy_cost_on_initial_path():
         assert c == pytest.approx(np_cost(p, initial_path(p)), rel=1e-12)
     c32 = ranking_costs(problems, dtype="float32")
     np.testing.assert_allclose(c32, costs, rtol=1e-4)
+    # a given init (another path-initialisation mode) is the path that is ranked
+    given = [replace(p, init=initial_path(p) + rng.normal(0, 0.05, (p.T, 2))) for p in problems]
+    for p, c in zip(given, ranking_costs(given)):
+        assert c == pytest.approx(np_cost(p, p.init), rel=1e-12)
 
 
 def test_bad_problem_is_rejected_with_its_id_and_field():

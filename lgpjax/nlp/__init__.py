@@ -5,7 +5,7 @@ Public names:
 * problem types: :class:`NLPProblem`, :class:`Waypoint`, :class:`Obstacle`, :class:`Weights`,
   :class:`NLPSolution`;
 * JAX solver: :func:`solve_problems` (host level, bucketed), :func:`solve` (one padded
-  batch), :class:`SolverOptions`, :class:`BatchSolution`;
+  batch), :func:`solve_device` (a device-resident batch, no host copies; with :func:`to_device`), :class:`SolverOptions`, :class:`BatchSolution`;
 * batches: :func:`build_batch`, :func:`bucket_for`, :class:`ProblemBatch`, :class:`Bucket`;
 * ranking: :func:`initial_path`, :func:`ranking_costs`, :func:`ranking_cost`;
 * IPOPT baseline: :func:`solve_problems_ipopt` (needs the optional ``casadi``; imported
@@ -29,6 +29,8 @@ _LAZY = {
     "BatchSolution": "lgpjax.nlp.solver",
     "SolverOptions": "lgpjax.nlp.solver",
     "solve": "lgpjax.nlp.solver",
+    "solve_device": "lgpjax.nlp.solver",
+    "to_device": "lgpjax.nlp.solver",
     "solve_problems": "lgpjax.nlp.solver",
     "solve_problems_ipopt": "lgpjax.nlp.ipopt",
 }
@@ -48,10 +50,12 @@ __all__ = [
     "Weights",
     "build_batch",
     "bucket_for",
+    "to_device",
     "initial_path",
     "ranking_cost",
     "ranking_costs",
     "solve",
+    "solve_device",
     "solve_problems",
     "solve_problems_ipopt",
 ]

@@ -58,18 +58,18 @@ def ranking_cost(batch) -> jax.Array:
 
 
 def ranking_costs(problems: Sequence[NLPProblem], dtype: str = "float64") -> np.ndarray:
-    """``[N]`` float: ``f`` on :func:`initial_path` of every problem (one batched, jitted call per bucket).
+    """``[N]`` float: ``f`` on the initial path of every problem (one batched, jitted call per bucket).
 
-    ``problem.init`` is ignored: the ranking cost is defined on the initial path.
+    The initial path is ``problem.init`` when given (e.g. the ``outer`` landmark path that
+    :func:`lgpjax.lgp.skeleton_nlp` builds), else :func:`initial_path` (``nearest`` mode):
+    the ranking cost is ``f`` on the straight path the chosen path-initialisation mode gives.
     float64 by default (enabled in a scope with ``jax.enable_x64``); float32 agrees to
     about 1e-6 relative.
     """
-    from dataclasses import replace
-
     from lgpjax.nlp.batch import build_batch
     from lgpjax.nlp.solver import to_device
 
-    problems = [replace(p, init=None) if p.init is not None else p for p in problems]
+    problems = list(problems)
     if not problems:
         return np.zeros((0,), np.float64)
     batch = build_batch(problems)

@@ -20,11 +20,22 @@ For one problem (``vmap`` batches them), the inner loop minimises the merit
   ``(lam + mu h) grad^2 h`` and the tangential obstacle curvature that Gauss-Newton /
   projection drop; they halve the iteration counts on the benchmark instances.
 
+All derivatives are closed-form (no autodiff in the loop): the temporal bands are
+constant (:func:`temporal_bands`), the per-step and waypoint gradients / 2x2 Hessians
+follow from the chain rule through the soft-min distance (:func:`step_derivatives`,
+:func:`waypoint_derivatives`), computed structure-of-arrays over ``[M, S]`` planes.
+
 ``H`` is banded (per-step blocks couple steps at most two apart) and is solved by the
 block-tridiagonal Cholesky of :mod:`lgpjax.nlp.banded` with ``block_size`` steps per
-block. The step length is the best of ``line_search_steps`` fixed candidates
-``1, 1/2, 1/4, ...`` (evaluated at once) that passes an Armijo test; the damping is
-adapted per problem (down after a full step, up after a short or rejected one).
+block, for the whole batch at once (batch-last layout). Line search: the full step is
+taken when it passes an Armijo test; otherwise the best passing candidate of
+``1/2, 1/4, ...`` (``line_search_steps`` in all); the shorter candidates are evaluated
+only when some active problem of the batch rejects its full step (a batch-level
+``lax.cond``). Along a direction the temporal merit is an exact quadratic in the step
+length (:func:`line_merits`), so only the per-step terms are evaluated per candidate. The
+damping is adapted per problem (down after a full step, up after a short or rejected
+one). An inner loop ends when the achieved or the predicted (``-grad.dx``) decrease is
+below ``inner_rtol`` of the merit.
 
 The outer loop (KOMO-like) updates ``lam_k += mu_k h_k``, ``lam_s = max(0, lam_s +
 mu_s g_s)`` and raises each constraint's own penalty ``mu`` by ``mu_increase`` when
@@ -81,7 +92,12 @@ class SolverOptions:
       tol: feasibility tolerance on ``max_violation`` (m).
       dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU; see module docstring).
       block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
-        ``step_multiple``): small on CPU, 8..16 on GPU (fewer sequential scan steps).
+        ``step_multiple``): 2 on CPU (fastest measured), 8..16 on GPU (fewer sequential scan steps).
+      linear_solver: ``"scan"`` (sequential block Cholesky, ``S / block_size`` steps; the
+        fastest on CPU) or ``"cyclic"`` (block cyclic reduction, ``log2`` depth; for GPUs,
+        where sequential kernel launches dominate; slow to compile on CPU) or ``"lapack"``
+        (the sequential scan with per-block LAPACK / cuSOLVER calls, the original
+        formulation: not vectorised over the batch on CPU; kept for GPU comparison).
       hessian: per-step 2x2 Hessians: ``"hybrid"`` (default: PSD-projected in the first
         outer iteration and after a failed step, exact otherwise), ``"newton"`` (always
         PSD-projected), ``"exact"`` (never projected; fails from poor starts) or
@@ -108,6 +124,7 @@ class SolverOptions:
     tol: float = DEFAULT_TOL
     dtype: str = "float64"
     block_size: int = 2
+    linear_solver: str = "scan"
     hessian: str = "hybrid"
     mu_init: float = 1e3
     mu_increase: float = 10.0
@@ -129,6 +146,8 @@ class SolverOptions:
                 raise bad(name, value, "an integer >= 1")
         if self.dtype not in ("float64", "float32"):
             raise bad("dtype", self.dtype, "'float64' or 'float32'")
+        if self.linear_solver not in ("scan", "cyclic", "lapack"):
+            raise bad("linear_solver", self.linear_solver, "'scan', 'cyclic' or 'lapack'")
         if self.hessian not in ("hybrid", "exact", "newton", "gauss_newton"):
             raise bad("hessian", self.hessian, "'hybrid', 'exact', 'newton' or 'gauss_newton'")
         if self.block_size < 2 or self.step_multiple % self.block_size:
@@ -268,6 +287,21 @@ def _project(H: Array, hessian: str, exact) -> Array:
     return jnp.where(exact, H, P)  # hybrid
 
 
+def _psd_soa(a: Array, b: Array, c: Array) -> tuple[Array, Array, Array]:
+    """PSD projection of symmetric 2x2 matrices given by their entries ``(a, b, c)`` (closed-form eigen-split)."""
+    half = 0.5 * (a - c)
+    mean = 0.5 * (a + c)
+    rad = jnp.sqrt(half * half + b * b)
+    pos = rad > 0
+    safe = jnp.where(pos, rad, 1.0)
+    nx = jnp.where(pos, half / safe, 0.0)
+    ny = jnp.where(pos, b / safe, 0.0)
+    l1 = jnp.maximum(mean + rad, 0.0)
+    l2 = jnp.maximum(mean - rad, 0.0)
+    s, t = 0.5 * (l1 + l2), 0.5 * (l1 - l2)
+    return s + t * nx, t * ny, s - t * nx
+
+
 def step_derivatives(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
     """Closed-form value ``[S]``, gradient ``[S, 2]`` and 2x2 Hessian ``[S, 2, 2]`` of the per-step terms.
 
@@ -277,28 +311,45 @@ def step_derivatives(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
     the smooth distance ``d(x)``: ``grad = phi' grad d``, exact
     ``hess = phi'' grad d grad d^T + phi' hess d``; Gauss-Newton
     ``hess = (alpha^2/2 P + mu [q > 0]) grad d grad d^T`` (``2 J^T J`` of the two residuals).
+    "newton" projects the exact Hessian onto the PSD cone; "hybrid" projects where
+    ``st.exact`` is False. Structure-of-arrays (:func:`lgpjax.nlp.terms.smooth_distance_soa`).
     """
     valid = terms.step_mask(p)
     active = terms.active_obstacles(p)
     _, _, obs_scale = terms.residual_scales(p)
-    d, gd, Hd = jax.vmap(
-        lambda xs, a: terms.smooth_distance_derivatives(xs, p.obs_center, p.obs_radius, a, p.robot_radius, p.gamma)
-    )(x, active)
+    d, (gx, gy), (hxx, hxy, hyy) = terms.smooth_distance_soa(x[:, 0], x[:, 1], p, active, derivatives=True)
     P = obs_scale**2 * jnp.exp(-p.alpha * d)
     mu, lam = st.mu_in, st.lam_in
     q = jnp.maximum(0.0, p.margin - d + lam / mu)
     on = (q > 0).astype(x.dtype)
     value = P + 0.5 * mu * q * q
     d1 = -p.alpha * P - mu * q
-    gg = gd[:, :, None] * gd[:, None, :]
     if hessian == "gauss_newton":
-        H = (0.5 * p.alpha**2 * P + mu * on)[:, None, None] * gg
+        k = 0.5 * p.alpha**2 * P + mu * on
+        a, b, c = k * gx * gx, k * gx * gy, k * gy * gy
     else:
         d2 = p.alpha**2 * P + mu * on
-        H = _project(d2[:, None, None] * gg + d1[:, None, None] * Hd, hessian, st.exact)
-    grad = d1[:, None] * gd
+        a, b, c = d2 * gx * gx + d1 * hxx, d2 * gx * gy + d1 * hxy, d2 * gy * gy + d1 * hyy
+        if hessian != "exact":
+            pa, pb, pc = _psd_soa(a, b, c)
+            if hessian == "newton":
+                a, b, c = pa, pb, pc
+            else:
+                a, b, c = (jnp.where(st.exact, u, v) for u, v in ((a, pa), (b, pb), (c, pc)))
     m = valid.astype(x.dtype)
-    return value * m, grad * m[:, None], H * m[:, None, None]
+    H = jnp.stack([jnp.stack([a, b], -1), jnp.stack([b, c], -1)], -2) * m[:, None, None]
+    grad = jnp.stack([d1 * gx, d1 * gy], -1) * m[:, None]
+    return value * m, grad, H
+
+
+def step_values(px: Array, py: Array, st: SolverState, p: ProblemBatch) -> Array:
+    """Sum over steps of the per-step merit terms ``P(d) + mu/2 q^2`` at points ``px, py [..., S]`` -> ``[...]``."""
+    valid = terms.step_mask(p)
+    _, _, obs_scale = terms.residual_scales(p)
+    d = terms.smooth_distance_soa(px, py, p, terms.active_obstacles(p))
+    q = jnp.maximum(0.0, p.margin - d + st.lam_in / st.mu_in)
+    value = obs_scale**2 * jnp.exp(-p.alpha * d) + 0.5 * st.mu_in * q * q
+    return jnp.sum(jnp.where(valid, value, 0.0), axis=-1)
 
 
 def waypoint_derivatives(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
@@ -375,6 +426,29 @@ def newton_system(x: Array, st: SolverState, p: ProblemBatch, hessian: str):
     return D, L1, L2, grad, value
 
 
+def line_merits(st: SolverState, p: ProblemBatch, dx: Array, alphas: Array) -> Array:
+    """``merit(x + a dx)`` for every step length ``a`` of ``alphas [L]`` -> ``[L]``.
+
+    The temporal residuals are affine in ``x``, so their part is the exact quadratic
+    ``|r|^2 + 2 a r.(J dx) + a^2 |J dx|^2`` (``J dx`` = the temporal residuals of ``dx``
+    with a zero start); only the per-step and waypoint terms are evaluated per candidate.
+    """
+    r = terms.temporal_residuals(st.x, p)
+    zero = jnp.zeros_like(p.x0)
+    acc, vel, _ = terms.residual_scales(p)
+    rd = terms.over_steps(lambda w: terms.temporal_residual(w, acc, vel))(terms.windows(dx, zero))
+    rd = jnp.where(terms.step_mask(p)[:, None], rd, 0.0)
+    c0, c1, c2 = jnp.sum(r * r), 2.0 * jnp.sum(r * rd), jnp.sum(rd * rd)
+    temporal = c0 + alphas * (c1 + alphas * c2)
+    xs = st.x[None] + alphas[:, None, None] * dx[None]  # [L, S, 2]
+    local = step_values(xs[..., 0], xs[..., 1], st, p)
+    xk = xs[:, p.wp_step - 1]  # [L, K, 2]
+    h = terms.safe_norm(xk - p.wp_center) - p.wp_radius
+    e = h + st.lam_eq / st.mu_eq
+    eq = jnp.sum(jnp.where(p.wp_mask, 0.5 * st.mu_eq * e * e, 0.0), axis=-1)
+    return temporal + local + eq
+
+
 def _damped_system(st: SolverState, p: ProblemBatch, opts: SolverOptions):
     """Damped Newton system of one problem: bands ``(D + damping, L1, L2)``, gradient, merit."""
     D, L1, L2, grad, m0 = newton_system(st.x, st, p, opts.hessian)
@@ -385,15 +459,19 @@ def _damped_system(st: SolverState, p: ProblemBatch, opts: SolverOptions):
     return D_damped, L1, L2, grad, m0
 
 
-def _accept_step(st: SolverState, p: ProblemBatch, opts: SolverOptions, dx: Array, grad: Array, m0: Array) -> SolverState:
-    """Line search along ``dx`` and the damping / hybrid-Hessian / inner-stop bookkeeping of one problem."""
-    slope = jnp.sum(grad * dx)  # < 0 for a descent direction
+def _accept_step(
+    st: SolverState, p: ProblemBatch, opts: SolverOptions, dx: Array, grad: Array, m0: Array, merits: Array
+) -> SolverState:
+    """Step choice from the candidate merits ``[L]`` and the damping / hybrid-Hessian / inner-stop bookkeeping.
 
+    The full step is taken when it passes the Armijo test; otherwise the best passing
+    shorter candidate (``merits[1:]``; ``inf`` where not evaluated).
+    """
+    slope = jnp.sum(grad * dx)  # < 0 for a descent direction
+    alphas = 0.5 ** jnp.arange(opts.line_search_steps, dtype=st.x.dtype)
     with jax.named_scope("line_search"):
-        alphas = 0.5 ** jnp.arange(opts.line_search_steps, dtype=st.x.dtype)
-        merits = jax.vmap(lambda a: merit(st.x + a * dx, st, p))(alphas)
         ok = jnp.isfinite(merits) & (merits <= m0 + 1e-4 * alphas * slope) & (slope < 0)
-        pick = jnp.argmin(jnp.where(ok, merits, jnp.inf))
+        pick = jnp.where(ok[0], 0, jnp.argmin(jnp.where(ok, merits, jnp.inf)))
         accepted = jnp.any(ok)
         m_new = jnp.where(accepted, merits[pick], m0)
         x_new = jnp.where(accepted, st.x + alphas[pick] * dx, st.x)
@@ -407,7 +485,8 @@ def _accept_step(st: SolverState, p: ProblemBatch, opts: SolverOptions, dx: Arra
     damping = jnp.where(fallback, st.damping, damping)
     exact = st.exact & ~fallback
     damping = jnp.clip(damping, 1e-12, 1e8)
-    small = (m0 - m_new) <= opts.inner_tolerance * jnp.abs(m0)
+    # negligible achieved decrease, or negligible predicted decrease (Newton decrement)
+    small = ((m0 - m_new) <= opts.inner_tolerance * jnp.abs(m0)) | (-slope <= opts.inner_tolerance * jnp.abs(m0))
     stuck = ~accepted & (st.damping >= 1e8)
     inner_done = ((accepted & small) | stuck | ~jnp.isfinite(m0)) & ~fallback
 
@@ -420,11 +499,30 @@ def _newton_step_batch(st: SolverState, batch: ProblemBatch, opts: SolverOptions
     """One damped Newton step of every problem of a batch (no-op for problems that are done).
 
     Assembly and line search are ``vmap``ped per problem; the banded solve runs on the
-    whole batch at once, batch-last (:func:`lgpjax.nlp.banded.solve_banded_batch`).
+    whole batch at once, batch-last (:func:`lgpjax.nlp.banded.solve_banded_batch`). The
+    line search first evaluates the full step only; the shorter candidates are evaluated
+    (all at once, behind a batch-level ``lax.cond``) only when some active problem's full
+    step fails the Armijo test.
     """
     D, L1, L2, grad, m0 = jax.vmap(lambda s, p: _damped_system(s, p, opts))(st, batch)
-    dx = -banded.solve_banded_batch(D, L1, L2, grad, opts.block_size)
-    return jax.vmap(lambda s, p, d, g, m: _accept_step(s, p, opts, d, g, m))(st, batch, dx, grad, m0)
+    dx = -banded.solve_banded_batch(D, L1, L2, grad, opts.block_size, opts.linear_solver)
+    dtype = st.x.dtype
+    alphas = 0.5 ** jnp.arange(opts.line_search_steps, dtype=dtype)
+    with jax.named_scope("line_search"):
+        full = jax.vmap(lambda s, p, d: line_merits(s, p, d, alphas[:1]))(st, batch, dx)  # [N, 1]
+        slope = jnp.sum(grad * dx, axis=(1, 2))
+        ok_full = jnp.isfinite(full[:, 0]) & (full[:, 0] <= m0 + 1e-4 * slope) & (slope < 0)
+        need = jnp.any(~ok_full & ~st.done & ~st.inner_done)
+        if opts.line_search_steps > 1:
+            rest = jax.lax.cond(
+                need,
+                lambda: jax.vmap(lambda s, p, d: line_merits(s, p, d, alphas[1:]))(st, batch, dx),
+                lambda: jnp.full((dx.shape[0], opts.line_search_steps - 1), jnp.inf, dtype),
+            )
+            merits = jnp.concatenate([full, rest], axis=1)
+        else:
+            merits = full
+    return jax.vmap(lambda s, p, d, g, m, ms: _accept_step(s, p, opts, d, g, m, ms))(st, batch, dx, grad, m0, merits)
 
 
 def _newton_step(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> SolverState:
@@ -579,6 +677,20 @@ def _finish(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> BatchSolut
 def _solve_jit(batch: ProblemBatch, opts: SolverOptions) -> BatchSolution:
     state = run_iterations(batch, opts)
     return jax.vmap(lambda s, p: _finish(s, p, opts))(state, batch)
+
+
+def solve_device(batch: ProblemBatch, options: SolverOptions = SolverOptions()) -> BatchSolution:
+    """Device-level entry point: solve a batch that is already on the device (see :func:`to_device`).
+
+    No host copies: the result is a :class:`BatchSolution` of device arrays (block on it
+    with ``jax.block_until_ready`` to time it). Compiled once per bucket, batch size and
+    options. Call under ``jax.enable_x64(True)`` for float64 (the dtype of ``batch``'s
+    floats must match ``options.dtype``). This is what ``bench/nlp.py gpu`` times.
+    """
+    S = batch.init.shape[-2]
+    if S % options.block_size:
+        raise ConfigError(f"SolverOptions.block_size={options.block_size} must divide the padded steps S={S}")
+    return _solve_jit(batch, options)
 
 
 def to_device(batch: ProblemBatch, dtype: str = "float64") -> ProblemBatch:

@@ -24,6 +24,11 @@ Norms use :func:`safe_norm` (zero gradient at 0 instead of NaN). Every function 
 is a pure function of one step / window / problem; :func:`over_steps` (``jax.vmap``)
 turns a per-step function into a per-trajectory one, and ``jax.vmap`` again batches
 problems.
+
+The solver's derivatives are closed-form (:func:`smooth_distance_derivatives`,
+:func:`waypoint_derivatives`, and the structure-of-arrays :func:`smooth_distance_soa`
+over ``[M, S]`` planes, which vectorises over steps on CPU); the tests check them against
+autodiff of the functions above and against finite differences.
 """
 
 from __future__ import annotations
@@ -241,3 +246,47 @@ def waypoint_derivatives(x: Array, center: Array, radius: Array) -> tuple[Array,
     u = delta * inv
     H = inv * (jnp.eye(2, dtype=x.dtype) - u[:, None] * u[None, :])
     return norm - radius, u, H
+
+
+def smooth_distance_soa(px: Array, py: Array, p: ProblemBatch, active: Array, derivatives: bool = False):
+    """:func:`smooth_distance` at many points, structure-of-arrays (no small trailing axes).
+
+    ``px, py [..., S]`` (any leading axes, e.g. line-search candidates), ``active [S, M]``.
+    Returns ``d [..., S]``; with ``derivatives`` also ``(gx, gy)`` and the Hessian entries
+    ``(hxx, hxy, hyy)`` of :func:`smooth_distance_derivatives`, each ``[..., S]``. Same
+    formulas, laid out as ``[..., M, S]`` planes so XLA vectorises over steps.
+    """
+    cx, cy = p.obs_center[:, 0], p.obs_center[:, 1]
+    dx = px[..., None, :] - cx[:, None]
+    dy = py[..., None, :] - cy[:, None]
+    sq = dx * dx + dy * dy
+    pos = sq > 0
+    norm = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
+    act = active.T  # [M, S]: steps are the minor (vector) axis
+    d_i = jnp.where(act, norm - p.obs_radius[:, None] - p.robot_radius, FAR)
+    z = -p.gamma * d_i
+    z_max = jnp.max(z, axis=-2, keepdims=True)
+    e = jnp.where(act, jnp.exp(z - z_max), 0.0)
+    total = jnp.sum(e, axis=-2)
+    any_active = total > 0
+    safe_total = jnp.where(any_active, total, 1.0)
+    d = jnp.where(any_active, -(z_max[..., 0, :] + jnp.log(safe_total)) / p.gamma, FAR)
+    if not derivatives:
+        return d
+    inv = jnp.where(pos, 1.0 / jnp.where(pos, norm, 1.0), 0.0)
+    w = e / safe_total[..., None, :]
+    ux, uy = dx * inv, dy * inv
+    wux, wuy = w * ux, w * uy
+    gx, gy = jnp.sum(wux, axis=-2), jnp.sum(wuy, axis=-2)
+    wi = w * inv
+    # curvature sum_i w_i (I - u u^T)/|.| minus gamma (sum_i w_i u u^T - g g^T)
+    sxx, sxy, syy = jnp.sum(wux * ux, -2), jnp.sum(wux * uy, -2), jnp.sum(wuy * uy, -2)
+    swi = jnp.sum(wi, -2)
+    cxx = swi - jnp.sum(wi * ux * ux, -2)
+    cxy = -jnp.sum(wi * ux * uy, -2)
+    cyy = swi - jnp.sum(wi * uy * uy, -2)
+    g = p.gamma
+    hxx = cxx - g * (sxx - gx * gx)
+    hxy = cxy - g * (sxy - gx * gy)
+    hyy = cyy - g * (syy - gy * gy)
+    return d, (gx, gy), (hxx, hxy, hyy)
