@@ -19,19 +19,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("data_dir", nargs="?", default=None,
                         help="MoGaze-format directory (default: $LGPJAX_DATA_DIR or the cached synthetic dataset)")
-    parser.add_argument("--max-skeletons", type=int, default=32, help="skeletons ranked per segment (default 32)")
+    parser.add_argument("--config", type=Path, default=None,
+                        help="YAML settings (keys of DemoConfig, e.g. configs/demo.yaml); flags override them")
+    parser.add_argument("--max-skeletons", type=int, default=None, help="skeletons ranked per segment (default 32)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N segments")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the default synthetic dataset (default 0)")
     parser.add_argument("--out", type=Path, default=Path("out/demo.json"), help="JSON report (default out/demo.json)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from lgpjax.errors import ConfigError
+    from dataclasses import replace
+
+    from lgpjax.config import load_config
     from lgpjax.lgp.demo import DemoConfig, run_demo, write_report
 
-    if args.max_skeletons < 1 or (args.limit is not None and args.limit < 1):
-        raise ConfigError("--max-skeletons and --limit must be positive")
-    report = run_demo(args.data_dir, DemoConfig(max_skeletons=args.max_skeletons, limit=args.limit))
+    config = load_config(args.config, DemoConfig) if args.config else DemoConfig()
+    overrides = {k: getattr(args, k) for k in ("max_skeletons", "limit", "seed") if getattr(args, k) is not None}
+    config = replace(config, **overrides)
+    report = run_demo(args.data_dir, config)
     print(f"{'segment':>16} {'objs':>4} {'len':>4} {'count':>6} {'status':>10} {'cost':>9} {'viol':>8} {'path m':>7}")
     for row in report["segments"]:
         seg = row["segment"]

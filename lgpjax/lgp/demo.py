@@ -29,6 +29,7 @@ from lgpjax.data.cache import resolve_data_dir
 from lgpjax.data.loader import load_dataset
 from lgpjax.data.scene_from_data import scene_from_recording
 from lgpjax.data.segments import find_dataset_segments
+from lgpjax.errors import ConfigError
 from lgpjax.lgp.segment_problem import segment_problem
 from lgpjax.lgp.skeleton_nlp import skeleton_nlp
 from lgpjax.paths import configs_dir
@@ -48,6 +49,12 @@ class DemoConfig:
     max_skeletons: int = 32
     limit: int | None = None
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.max_skeletons < 1:
+            raise ConfigError(f"max_skeletons must be >= 1, got {self.max_skeletons}")
+        if self.limit is not None and self.limit < 1:
+            raise ConfigError(f"limit must be >= 1 or null, got {self.limit}")
 
 
 def _path_length(trajectory: np.ndarray) -> float:
