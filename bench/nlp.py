@@ -14,7 +14,7 @@ Subcommands::
   ``--repeats`` calls) against IPOPT's solve time (median of ``--ipopt-repeats``,
   the CasADi build timed separately). Target: >= 20x.
 * ``batch64``: 64 NLPs of mixed T in 60..450 (:func:`mixed_batch_problems`): one
-  ``solve_problems`` call (bucketed) against IPOPT solving them one after the
+  ``solve_problems`` call (one padded batch, compacted) against IPOPT solving them one after the
   other. Target: >= 100x IPOPT's sequential throughput.
 * ``gpu``: ``--n`` NLPs of T = 450 in one call of ``solver.solve_device`` on a prebuilt
   device batch: compile time, median time after compile, NLPs/s, and a
@@ -199,7 +199,7 @@ def run_batch64(args) -> dict:
     print(f"batch64: {len(problems)} NLPs, T {min(Ts)}..{max(Ts)} (sum {sum(Ts)})")
     jax_solutions, first, times = time_jax_solve_problems(problems, options, args.repeats)
     jax_median = _median(times)
-    print(f"  jax   : first call {first:.2f} s (compile ~{first - jax_median:.2f} s, several buckets), "
+    print(f"  jax   : first call {first:.2f} s (compile ~{first - jax_median:.2f} s, one bucket, compacted sizes), "
           f"median {jax_median:.3f} s over {len(times)} -> {len(problems) / jax_median:.1f} NLPs/s; "
           f"statuses {_statuses(jax_solutions)}")
     record = {

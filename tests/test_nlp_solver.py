@@ -182,6 +182,23 @@ def test_batched_equals_one_by_one():
         np.testing.assert_allclose(alone.trajectory, sol.trajectory, atol=1e-9)
 
 
+def test_compaction_gives_the_uncompacted_results():
+    problems = small_problems()
+    plain = solve_problems(problems, dataclasses.replace(OPTS, chunk_iterations=None))
+    # chunks of 3 steps: each batch shrinks (to 4, 2, 1 lanes) as its problems stop
+    chunked = solve_problems(problems, dataclasses.replace(OPTS, chunk_iterations=3))
+    assert len({sol.iterations for sol in plain}) > 2
+    for a, b in zip(plain, chunked):
+        assert a.id == b.id
+        assert a.status == b.status
+        # XLA's CPU code for another batch width may round differently (FMA contraction,
+        # fusion), which can move an inner-loop stop (a 1e-10 relative decrease test) by
+        # a step at a converged point; the solutions agree to rounding
+        assert abs(a.iterations - b.iterations) <= 2
+        assert a.cost == pytest.approx(b.cost, rel=1e-9)
+        np.testing.assert_allclose(a.trajectory, b.trajectory, atol=1e-8)
+
+
 def test_goal_inside_obstacle_is_infeasible_never_solved():
     table = Obstacle((0.0, 0.0), 0.8)
     bad = NLPProblem("bad", (0.0, -1.5), 40, (Waypoint(40, (0.0, 0.0), 0.5),), (table,))
@@ -229,7 +246,7 @@ def test_padded_steps_do_not_change_the_solution():
 
 @pytest.mark.parametrize(
     "field, value",
-    [("dtype", "float16"), ("block_size", 3), ("linear_solver", "dense"), ("violation_target", 2.0), ("block_size", 1), ("hessian", "bfgs"), ("tol", 0.0), ("outer_iterations", 0)],
+    [("dtype", "float16"), ("block_size", 3), ("linear_solver", "dense"), ("violation_target", 2.0), ("block_size", 1), ("hessian", "bfgs"), ("tol", 0.0), ("outer_iterations", 0), ("chunk_iterations", 0)],
 )
 def test_bad_options_are_config_errors(field, value):
     with pytest.raises(ConfigError, match=field):

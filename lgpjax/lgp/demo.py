@@ -103,9 +103,8 @@ def run_demo(data_dir: str | Path | None, config: DemoConfig = DemoConfig(), *, 
 
     problems = [nlps[b] for b in best]
     horizon = max(p.T for p in problems)
-    options = SolverOptions(step_multiple=int(np.ceil(horizon / 64) * 64))  # one shape bucket
     t0 = time.perf_counter()
-    solutions = solve_problems(problems, options)
+    solutions = solve_problems(problems, SolverOptions())  # one padded batch, compacted as problems finish
     t_solve = time.perf_counter() - t0
     log(f"geometry: {len(problems)} NLPs (T {min(p.T for p in problems)}..{horizon}) solved in one "
         f"batched call, {t_solve:.2f} s (compile included)")

@@ -4,7 +4,7 @@ Public names:
 
 * problem types: :class:`NLPProblem`, :class:`Waypoint`, :class:`Obstacle`, :class:`Weights`,
   :class:`NLPSolution`;
-* JAX solver: :func:`solve_problems` (host level, bucketed), :func:`solve` (one padded
+* JAX solver: :func:`solve_problems` (host level: one padded batch), :func:`solve` (one padded
   batch), :func:`solve_device` (a device-resident batch, no host copies; with :func:`to_device`), :class:`SolverOptions`, :class:`BatchSolution`;
 * batches: :func:`build_batch`, :func:`bucket_for`, :class:`ProblemBatch`, :class:`Bucket`;
 * ranking: :func:`initial_path`, :func:`ranking_costs`, :func:`ranking_cost`;

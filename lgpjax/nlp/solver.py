@@ -39,10 +39,14 @@ below ``inner_rtol`` of the merit.
 
 The outer loop (KOMO-like) updates ``lam_k += mu_k h_k``, ``lam_s = max(0, lam_s +
 mu_s g_s)`` and raises each constraint's own penalty ``mu`` by ``mu_increase`` when
-its violation did not shrink to a quarter. Both loops have fixed budgets; they are
-``lax.while_loop``s at the *batch* level that stop early only when every problem is
-done, and a per-problem mask freezes finished problems (``where(done, old, new)``),
-so a batch costs the budget of its slowest member and never more.
+its violation did not shrink to a quarter. Both loops have fixed budgets. They run as
+one flat ``lax.while_loop`` of Newton steps at the *batch* level (:func:`run_ticks`):
+each problem does its own outer update when its own inner loop ends (outer iterations
+are not synchronised across the batch), a per-problem mask freezes problems that
+stopped (``where(done, old, new)``), and the loop ends when none is running, so a batch
+costs the Newton steps of its slowest member. :func:`solve` by default runs that loop in
+chunks and compacts the running problems into smaller batches between chunks
+(``SolverOptions.chunk_iterations``), so the slow members do not keep the full width.
 
 The best iterate is kept (the feasible one of lowest cost; else the least violating).
 Status: ``solved`` (feasible, converged: violation <= tol and the cost changed by less
@@ -116,6 +120,19 @@ class SolverOptions:
         cost of the returned point close to that of the exact (IPOPT) solution.
       step_multiple: padded horizons are multiples of this (shape buckets).
       pad_batch: pad the batch size to a power of two (fewer distinct compiled shapes).
+      chunk_iterations: :func:`solve` runs the batch-level loop in chunks of this many
+        Newton steps and, between chunks, drops the problems that stopped and gathers the
+        running ones into a smaller batch (size padded to a power of two with frozen
+        copies: at most ``log2 N`` extra compiled sizes per bucket), so that the few
+        problems needing the whole budget run at small width. Each problem's iterates are
+        those of the uncompacted solve up to floating-point rounding (XLA's CPU code for
+        another batch size may round differently, as for batched vs one-by-one solves).
+        ``None``: one call for the whole solve (what :func:`solve_device` always does).
+      horizon_groups: :func:`solve_problems` solves one batch per padded horizon (a
+        multiple of ``step_multiple``) when True; when False (default) one batch of all
+        problems, padded to the longest horizon (padded steps are frozen). With compaction
+        one batch is faster and compiles far fewer shapes (``bench/nlp.py batch64``, 2 CPU
+        cores, chunks of 16: 1.8 s vs 1.9 s per call, 20 s vs 60 s first call).
     """
 
     outer_iterations: int = 32
@@ -135,6 +152,8 @@ class SolverOptions:
     violation_target: float = 0.1
     step_multiple: int = 64
     pad_batch: bool = True
+    chunk_iterations: int | None = 32
+    horizon_groups: bool = False
 
     def __post_init__(self) -> None:
         def bad(field: str, value, expected: str) -> ConfigError:
@@ -144,6 +163,10 @@ class SolverOptions:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise bad(name, value, "an integer >= 1")
+        if self.chunk_iterations is not None and (
+            not isinstance(self.chunk_iterations, int) or self.chunk_iterations < 1
+        ):
+            raise bad("chunk_iterations", self.chunk_iterations, "None or an integer >= 1")
         if self.dtype not in ("float64", "float32"):
             raise bad("dtype", self.dtype, "'float64' or 'float32'")
         if self.linear_solver not in ("scan", "cyclic", "lapack"):
@@ -201,6 +224,7 @@ class SolverState(NamedTuple):
     converged: Array  # [] bool
     iterations: Array  # [] int, Newton steps taken
     outer: Array  # [] int, outer iterations taken
+    inner: Array  # [] int, Newton steps taken in the current outer iteration
 
 
 class BatchSolution(NamedTuple):
@@ -618,38 +642,73 @@ def _init_state(p: ProblemBatch, opts: SolverOptions) -> SolverState:
         converged=jnp.zeros((), bool),
         iterations=jnp.zeros((), jnp.int32),
         outer=jnp.zeros((), jnp.int32),
+        inner=jnp.zeros((), jnp.int32),
     )
 
 
 # --- batch level -------------------------------------------------------------------------
 
 
-def run_iterations(batch: ProblemBatch, opts: SolverOptions) -> SolverState:
-    """The outer x inner loops over a whole (device) batch; returns the final per-problem states."""
-    state = jax.vmap(lambda p: _init_state(p, opts))(batch)
-    newton = lambda s, b: _newton_step_batch(s, b, opts)  # noqa: E731
+def _tick_batch(st: SolverState, batch: ProblemBatch, opts: SolverOptions) -> SolverState:
+    """One Newton step of every running problem, then the outer update of those whose inner loop just ended.
+
+    A problem is running while ``~inner_done``; its inner loop ends when the step sets
+    ``inner_done`` or after ``inner_iterations`` steps; the outer update (behind a
+    batch-level ``lax.cond``: only when some problem needs it) then restarts it, unless it
+    is done or used its ``outer_iterations``. Every problem follows its own sequence
+    (outer iterations are not synchronised across the batch), the same as for a batch of
+    one up to floating-point rounding (XLA may compile other batch widths differently).
+    """
+    running = ~st.done & ~st.inner_done
+    st = _newton_step_batch(st, batch, opts)
+    inner = st.inner + running.astype(st.inner.dtype)
+    end = running & (st.inner_done | (inner >= opts.inner_iterations))
+    st = st._replace(inner=inner)
     outer = jax.vmap(lambda s, p: _outer_update(s, p, opts))
 
-    def inner_cond(carry):
-        j, st = carry
-        return (j < opts.inner_iterations) & jnp.any(~st.inner_done & ~st.done)
+    def update(st):
+        new = outer(st, batch)
+        new = new._replace(
+            inner=jnp.zeros_like(new.inner), inner_done=new.done | (new.outer >= opts.outer_iterations)
+        )
+        mask = lambda a: end.reshape(end.shape + (1,) * (a.ndim - 1))  # noqa: E731
+        return jax.tree.map(lambda old, nw: jnp.where(mask(old), nw, old), st, new)
 
-    def inner_body(carry):
-        j, st = carry
-        return j + 1, newton(st, batch)
+    return jax.lax.cond(jnp.any(end), update, lambda st: st, st)
 
-    def outer_cond(carry):
-        k, st = carry
-        return (k < opts.outer_iterations) & jnp.any(~st.done)
 
-    def outer_body(carry):
-        k, st = carry
-        st = st._replace(inner_done=st.done)
-        _, st = jax.lax.while_loop(inner_cond, inner_body, (0, st))
-        return k + 1, outer(st, batch)
+def _max_ticks(opts: SolverOptions) -> int:
+    return opts.outer_iterations * opts.inner_iterations
 
-    _, state = jax.lax.while_loop(outer_cond, outer_body, (0, state))
+
+def run_ticks(state: SolverState, batch: ProblemBatch, opts: SolverOptions, ticks: int) -> SolverState:
+    """Up to ``ticks`` batch steps (:func:`_tick_batch`), stopping early once no problem is running."""
+
+    def cond(carry):
+        t, st = carry
+        return (t < ticks) & jnp.any(~st.inner_done)
+
+    def body(carry):
+        t, st = carry
+        return t + 1, _tick_batch(st, batch, opts)
+
+    _, state = jax.lax.while_loop(cond, body, (0, state))
     return state
+
+
+def init_states(batch: ProblemBatch, opts: SolverOptions) -> SolverState:
+    """Initial per-problem states of a batch (leading batch axis)."""
+    return jax.vmap(lambda p: _init_state(p, opts))(batch)
+
+
+def run_iterations(batch: ProblemBatch, opts: SolverOptions) -> SolverState:
+    """The whole solve of a (device) batch: final per-problem states.
+
+    One flat batch-level loop of Newton steps (at most ``outer_iterations x
+    inner_iterations``; each problem does its outer updates when its own inner loop
+    ends), stopping when every problem is done or out of budget.
+    """
+    return run_ticks(init_states(batch, opts), batch, opts, _max_ticks(opts))
 
 
 def _finish(st: SolverState, p: ProblemBatch, opts: SolverOptions) -> BatchSolution:
@@ -711,8 +770,68 @@ def to_device(batch: ProblemBatch, dtype: str = "float64") -> ProblemBatch:
     return ProblemBatch(*(convert(a) for a in batch))
 
 
+@partial(jax.jit, static_argnums=1)
+def _init_jit(batch: ProblemBatch, opts: SolverOptions) -> SolverState:
+    return init_states(batch, opts)
+
+
+@partial(jax.jit, static_argnums=(2, 3))
+def _ticks_jit(state: SolverState, batch: ProblemBatch, opts: SolverOptions, ticks: int) -> SolverState:
+    return run_ticks(state, batch, opts, ticks)
+
+
+@partial(jax.jit, static_argnums=2)
+def _finish_jit(state: SolverState, batch: ProblemBatch, opts: SolverOptions) -> BatchSolution:
+    return jax.vmap(lambda s, p: _finish(s, p, opts))(state, batch)
+
+
+def _solve_compacting(batch: ProblemBatch, opts: SolverOptions) -> BatchSolution:
+    """:func:`solve` in chunks of ``opts.chunk_iterations`` batch steps, compacting between chunks.
+
+    After each chunk the problems that stopped running are stored (host side) and the
+    running ones are gathered into a smaller batch, its size padded to a power of two
+    with frozen (``done``) copies, whenever that size is below the current one. Every
+    problem's iterates are those of the uncompacted solve up to floating-point rounding
+    (its sequence does not depend on the rest of the batch; see ``chunk_iterations``).
+    """
+    host = lambda tree: jax.tree.map(np.asarray, jax.device_get(tree))  # noqa: E731
+    full_batch = host(batch)
+    state = host(_init_jit(batch, opts))
+    final = jax.tree.map(np.array, state)  # writable copy, filled as problems stop
+    lanes = np.arange(full_batch.init.shape[0])  # original index of each lane; -1 = padding
+    cur_batch = full_batch
+    left = _max_ticks(opts)
+    while True:
+        ticks = min(opts.chunk_iterations, left)
+        state = host(_ticks_jit(state, cur_batch, opts, ticks))
+        left -= ticks
+        running = ~state.inner_done
+        stopped = ~running & (lanes >= 0) if left > 0 else lanes >= 0
+        for dst, src in zip(final, state):
+            dst[lanes[stopped]] = src[stopped]
+        keep = np.nonzero(running & (lanes >= 0))[0]
+        if left <= 0 or keep.size == 0:
+            break
+        size = 1 << max(0, (keep.size - 1).bit_length())
+        if size < lanes.size:
+            sel = np.concatenate([keep, np.full(size - keep.size, keep[0])])
+            pad = np.arange(size) >= keep.size
+            state = jax.tree.map(lambda a: a[sel], state)
+            state = state._replace(done=state.done | pad, inner_done=state.inner_done | pad)
+            cur_batch = jax.tree.map(lambda a: a[sel], cur_batch)
+            lanes = np.where(pad, -1, lanes[sel])
+    return _finish_jit(final, batch, opts)
+
+
 def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions()) -> BatchSolution:
-    """Solve a padded batch in one jitted, vmapped call (compiled once per bucket, batch size and options).
+    """Solve a padded batch with the jitted, vmapped solver (compiled once per bucket, batch size and options).
+
+    With ``options.chunk_iterations`` (the default) the solve runs in chunks of that many
+    batch-level Newton steps and the problems still running are compacted into a smaller
+    batch (a power of two: a few compiled sizes per bucket) between chunks, so that the
+    batch does not pay for its slowest member at full width; the results are those of
+    the uncompacted solve (``chunk_iterations=None``, or a batch of one: one call, as
+    :func:`solve_device`).
 
     Args:
       batch: host (numpy) or device batch from :func:`lgpjax.nlp.batch.build_batch`.
@@ -725,17 +844,24 @@ def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions()) -> Batc
     if S % options.block_size:
         raise ConfigError(f"SolverOptions.block_size={options.block_size} must divide the padded steps S={S}")
     with jax.enable_x64(options.dtype == "float64"):
-        return _solve_jit(to_device(batch, options.dtype), options)
+        device_batch = to_device(batch, options.dtype)
+        if options.chunk_iterations is None or batch.init.shape[0] == 1:  # nothing to compact
+            return _solve_jit(device_batch, options)
+        return _solve_compacting(device_batch, options)
 
 
 def solve_bucket_count() -> int:
-    """Number of compiled variants of the solver (for no-recompile checks)."""
-    return _solve_jit._cache_size()
+    """Number of compiled variants of the solver's jitted functions (for no-recompile checks)."""
+    return sum(f._cache_size() for f in (_solve_jit, _init_jit, _ticks_jit, _finish_jit))
 
 
-def _group_by_bucket(problems: Sequence[NLPProblem], step_multiple: int) -> dict[Bucket, list[int]]:
+def _group_by_bucket(
+    problems: Sequence[NLPProblem], step_multiple: int, by_horizon: bool = True
+) -> dict[Bucket, list[int]]:
     groups: dict[Bucket, list[int]] = {}
     km = bucket_for(problems, step_multiple)
+    if not by_horizon:
+        return {km: list(range(len(problems)))}
     for i, p in enumerate(problems):
         steps = bucket_for([p], step_multiple).steps
         groups.setdefault(Bucket(steps, km.waypoints, km.obstacles), []).append(i)
@@ -743,10 +869,12 @@ def _group_by_bucket(problems: Sequence[NLPProblem], step_multiple: int) -> dict
 
 
 def solve_problems(problems: Sequence[NLPProblem], options: SolverOptions = SolverOptions()) -> list[NLPSolution]:
-    """Solve NLPs in batches: one jitted vmapped call per horizon bucket; results in input order.
+    """Solve NLPs in batches with :func:`solve`; results in input order.
 
-    Problems are grouped by padded horizon (a multiple of ``options.step_multiple``;
-    waypoint / obstacle counts padded to the maxima over all problems), each group is
+    By default all problems form one batch, padded to the longest horizon rounded up to
+    ``options.step_multiple``; with ``options.horizon_groups`` they are grouped by padded
+    horizon (one batch per multiple of ``options.step_multiple``). Waypoint / obstacle
+    counts are padded to the maxima over all problems. Each group is
     padded (its size to a power of two with copies of its first problem when
     ``options.pad_batch``) and solved by :func:`solve`. ``time_s`` of each solution is its
     group's wall time (including host transfers, excluding nothing) divided by the
@@ -756,7 +884,7 @@ def solve_problems(problems: Sequence[NLPProblem], options: SolverOptions = Solv
     results: list[NLPSolution | None] = [None] * len(problems)
     if not problems:
         return []
-    for bucket, index in sorted(_group_by_bucket(problems, options.step_multiple).items()):
+    for bucket, index in sorted(_group_by_bucket(problems, options.step_multiple, options.horizon_groups).items()):
         start = time.perf_counter()
         group = [problems[i] for i in index]
         batch = build_batch(group, bucket)
