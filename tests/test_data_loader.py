@@ -8,7 +8,6 @@ checked against the format, not against the writer alone.
 
 from __future__ import annotations
 
-import json
 import math
 
 import h5py
