@@ -1,10 +1,20 @@
-"""The trajectory NLP of one skeleton (DESIGN.md sections 3-4).
+"""The trajectory NLP of one skeleton: the only skeleton -> NLP builder.
 
 A skeleton ``a_1 .. a_n`` becomes consecutive phases of fixed length (``move`` 30
-steps, ``pick`` / ``place`` 5 steps at 10 Hz). At the end of every phase the robot
-must be on the limit circle of the location it is at (``move L``: L; ``pick X L`` /
-``place X L``: L), ``||x_{t_k} - c_L|| - r_lim(L) = 0``; the last phase ends at
-``t = T``, so its waypoint is the goal manifold.
+steps, ``pick`` / ``place`` 5 steps at 10 Hz): phase ``i`` covers steps
+``t_{i-1} + 1 .. t_i`` (``t_0 = 0``, ``t_n = T``).
+
+Waypoint equalities ``||x_s - c_L|| - r_lim(L) = 0``:
+
+* a ``move L`` phase ends on the limit circle of ``L`` (step ``t_i``);
+* the pick / place phases after it keep the robot on that circle at every one of
+  their steps: one waypoint holds from the end of the move through the end of the
+  last pick / place at ``L`` (``Waypoint(t, c, r, t_end)``);
+* pick / place phases at the start of a skeleton (the robot is already at ``L``)
+  hold from step 1 to their end.
+
+The last phase ends at ``t = T``, so the last waypoint is (or ends on) the goal
+manifold.
 
 Initial path: straight segments between one target point per phase, chosen by the
 path-initialisation mode, each over its phase: ``outer`` takes the fixed landmark
@@ -21,10 +31,11 @@ from typing import Literal
 import numpy as np
 
 from lgpjax.errors import LgpjaxError
-from lgpjax.nlp.problem import NLPProblem, Obstacle, Waypoint, Weights
+from lgpjax.nlp.problem import Multipliers, NLPProblem, Obstacle, Waypoint, Weights
 from lgpjax.scene import Scene
 
 InitMode = Literal["outer", "nearest"]
+Action = Sequence[str]
 
 
 @dataclass(frozen=True)
@@ -42,7 +53,17 @@ class PhaseDurations:
             raise LgpjaxError(f"no phase duration for action {action!r} (known: move, pick, place)") from None
 
 
-def _action_location(action: Sequence[str]) -> str:
+@dataclass(frozen=True)
+class Phase:
+    """One action of a skeleton in time: steps ``start + 1 .. end`` (``end - start`` steps)."""
+
+    action: tuple[str, ...]
+    location: str
+    start: int
+    end: int
+
+
+def action_location(action: Action) -> str:
     """The location an action happens at: ``move L`` -> L, ``pick X L`` / ``place X L`` -> L."""
     name = action[0]
     if name == "move" and len(action) == 2:
@@ -52,8 +73,64 @@ def _action_location(action: Sequence[str]) -> str:
     raise LgpjaxError(f"cannot place action {list(action)} in the scene (expected move L, pick X L, place X L)")
 
 
+def skeleton_phases(skeleton: Sequence[Action], durations: PhaseDurations = PhaseDurations()) -> list[Phase]:
+    """The phases of ``skeleton`` in order; ``phases[-1].end`` is the horizon ``T``."""
+    if not skeleton:
+        raise LgpjaxError("an empty skeleton has no trajectory")
+    phases, t = [], 0
+    for action in skeleton:
+        location = action_location(action)
+        n = durations.of(action[0])
+        if n < 1:
+            raise LgpjaxError(f"phase of {list(action)} has {n} steps; need at least 1")
+        phases.append(Phase(tuple(str(a) for a in action), location, t, t + n))
+        t += n
+    return phases
+
+
+def _waypoints(phases: Sequence[Phase], scene: Scene) -> list[Waypoint]:
+    """Move ends and the holds through the pick / place phases that follow them (module docstring)."""
+    waypoints: list[Waypoint] = []
+    for phase in phases:
+        loc = scene.location(phase.location)
+        center, radius = (float(loc.center[0]), float(loc.center[1])), loc.limit_radius
+        if phase.action[0] == "move":
+            waypoints.append(Waypoint(phase.end, center, radius))
+            continue
+        last = waypoints[-1] if waypoints else None
+        if last is not None and last.center == center and last.radius == radius and last.last == phase.start:
+            waypoints[-1] = Waypoint(last.t, center, radius, phase.end)  # extend the hold
+        else:
+            waypoints.append(Waypoint(phase.start + 1, center, radius, phase.end))
+    return [w if w.t_end != w.t else Waypoint(w.t, w.center, w.radius) for w in waypoints]
+
+
+def initial_targets(phases: Sequence[Phase], scene: Scene, x0: np.ndarray, init_mode: InitMode) -> list[np.ndarray]:
+    """One target point per phase: the landmark (``outer``) or nearest point (``nearest``) of each move."""
+    if init_mode not in ("outer", "nearest"):
+        raise LgpjaxError(f"unknown path-initialisation mode {init_mode!r} (outer or nearest)")
+    targets, target = [], np.asarray(x0, dtype=float)
+    for phase in phases:
+        if phase.action[0] == "move":
+            loc = scene.location(phase.location)
+            target = loc.landmark() if init_mode == "outer" else loc.nearest_limit_point(target)
+        targets.append(np.asarray(target, dtype=float))
+    return targets
+
+
+def straight_path(x0: np.ndarray, phases: Sequence[Phase], targets: Sequence[np.ndarray]) -> np.ndarray:
+    """``[T, 2]``: ``x_s = p_{i-1} + (s - t_{i-1}) / (t_i - t_{i-1}) (p_i - p_{i-1})`` in phase ``i``."""
+    path, previous = [], np.asarray(x0, dtype=float)
+    for phase, target in zip(phases, targets):
+        n = phase.end - phase.start
+        s = np.arange(1, n + 1)[:, None] / n
+        path.append(previous + s * (target - previous))
+        previous = target
+    return np.concatenate(path, axis=0)
+
+
 def skeleton_nlp(
-    skeleton: Sequence[Sequence[str]],
+    skeleton: Sequence[Action],
     scene: Scene,
     x0: Sequence[float],
     *,
@@ -64,43 +141,39 @@ def skeleton_nlp(
     weights: Weights = Weights(),
     dt: float = 0.1,
     margin: float = 0.0,
+    init: np.ndarray | None = None,
+    init_multipliers: Multipliers | None = None,
 ) -> NLPProblem:
-    """The NLP of ``skeleton`` from ``x0`` with the scene's static obstacles plus ``extra_obstacles``."""
-    if not skeleton:
-        raise LgpjaxError("an empty skeleton has no trajectory")
-    if init_mode not in ("outer", "nearest"):
-        raise LgpjaxError(f"unknown path-initialisation mode {init_mode!r} (outer or nearest)")
+    """The NLP of ``skeleton`` from ``x0`` with the scene's furniture and chairs plus ``extra_obstacles``.
+
+    Args:
+      skeleton: actions ``("move", L)``, ``("pick", X, L)``, ``("place", X, L)``.
+      scene: locations (limit circles, obstacle circles) and chairs.
+      x0: the robot's current position.
+      problem_id: the NLP's id.
+      durations: phase lengths in steps.
+      init_mode: ``outer`` or ``nearest`` straight initial path (ignored when ``init`` is given).
+      extra_obstacles: e.g. human discs (static, windowed or moving).
+      weights, dt, margin: NLP constants.
+      init: optional warm-start trajectory ``[T, 2]`` (e.g. a shifted previous solution).
+      init_multipliers: optional warm-start multipliers.
+    """
     start = np.asarray(x0, dtype=float)
-    waypoints: list[Waypoint] = []
-    targets: list[np.ndarray] = []
-    steps: list[int] = []
-    t, target = 0, start
-    for action in skeleton:
-        location = scene.location(_action_location(action))
-        n = durations.of(action[0])
-        if n < 1:
-            raise LgpjaxError(f"phase of {list(action)} has {n} steps; need at least 1")
-        if action[0] == "move":
-            target = location.landmark() if init_mode == "outer" else location.nearest_limit_point(target)
-        t += n
-        waypoints.append(Waypoint(t, (float(location.center[0]), float(location.center[1])), location.limit_radius))
-        targets.append(np.asarray(target, dtype=float))
-        steps.append(n)
-    path, previous = [], start
-    for target, n in zip(targets, steps):
-        s = np.arange(1, n + 1)[:, None] / n
-        path.append(previous + s * (target - previous))
-        previous = target
+    phases = skeleton_phases(skeleton, durations)
+    waypoints = _waypoints(phases, scene)
+    if init is None:
+        init = straight_path(start, phases, initial_targets(phases, scene, start, init_mode))
     obstacles = tuple(Obstacle((float(x), float(y)), float(r)) for x, y, r in scene.static_obstacles())
     return NLPProblem(
         id=problem_id,
         x0=(float(start[0]), float(start[1])),
-        T=t,
+        T=phases[-1].end,
         waypoints=tuple(waypoints),
         obstacles=obstacles + tuple(extra_obstacles),
         dt=dt,
         robot_radius=scene.robot_radius,
         weights=weights,
         margin=margin,
-        init=np.concatenate(path, axis=0),
+        init=np.asarray(init, dtype=float),
+        init_multipliers=init_multipliers,
     )

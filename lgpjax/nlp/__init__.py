@@ -1,37 +1,41 @@
-"""Batched trajectory NLPs (issue 3): problem types, the JAX solver, ranking costs, IPOPT baseline.
+"""Batched trajectory NLPs: problem types, the JAX solver, ranking costs, warm starts, IPOPT baseline.
 
 Public names:
 
 * problem types: :class:`NLPProblem`, :class:`Waypoint`, :class:`Obstacle`, :class:`Weights`,
-  :class:`NLPSolution`;
-* JAX solver: :func:`solve_problems` (host level: one padded batch), :func:`solve` (one padded
-  batch), :func:`solve_device` (a device-resident batch, no host copies; with :func:`to_device`), :class:`SolverOptions`, :class:`BatchSolution`;
-* batches: :func:`build_batch`, :func:`bucket_for`, :class:`ProblemBatch`, :class:`Bucket`;
-* ranking: :func:`initial_path`, :func:`ranking_costs`, :func:`ranking_cost`;
-* IPOPT baseline: :func:`solve_problems_ipopt` (needs the optional ``casadi``; imported
-  lazily on first access).
+  :class:`Multipliers`, :class:`NLPSolution`;
+* JAX solver: :func:`solve_problems` (host level), :func:`solve` (one padded batch),
+  :func:`solve_device` (a device-resident batch, no host copies; with :func:`to_device`),
+  :class:`SolverOptions`, :class:`BatchSolution`;
+* batches: :func:`build_batch`, :func:`bucket_for`, :func:`merge_buckets`, :class:`ProblemBatch`, :class:`Bucket`;
+* ranking: :func:`initial_path`, :func:`ranking_costs`;
+* warm starts: :func:`shifted_warm_start`;
+* compile cache: :func:`enable_compile_cache`;
+* IPOPT baseline: :func:`solve_problems_ipopt` (needs the optional ``casadi``).
 
 Precision: the JAX solver runs in float64 by default, enabled only inside its calls with
 the scoped ``jax.enable_x64`` context (the global JAX setting is not changed).
 Importing this package does not import JAX; the solver names load it on first use.
 """
 
-from lgpjax.nlp.batch import Bucket, ProblemBatch, ProblemError, build_batch, bucket_for
-from lgpjax.nlp.problem import DEFAULT_TOL, NLPProblem, NLPSolution, Obstacle, Waypoint, Weights
+from lgpjax.nlp.batch import Bucket, ProblemBatch, ProblemError, bucket_for, build_batch, merge_buckets
+from lgpjax.nlp.init_path import initial_path
+from lgpjax.nlp.options import SolverOptions
+from lgpjax.nlp.problem import DEFAULT_TOL, Multipliers, NLPProblem, NLPSolution, Obstacle, Waypoint, Weights
+from lgpjax.nlp.warm import shifted_warm_start
 
 # Names whose modules import JAX (or casadi) are loaded on first access, so that
 # ``import lgpjax.nlp`` (done by the CLI dispatcher for ``lgpjax --help``) stays light.
 _LAZY = {
-    "initial_path": "lgpjax.nlp.ranking",
     "ranking_cost": "lgpjax.nlp.ranking",
     "ranking_costs": "lgpjax.nlp.ranking",
     "STATUS_NAMES": "lgpjax.nlp.solver",
     "BatchSolution": "lgpjax.nlp.solver",
-    "SolverOptions": "lgpjax.nlp.solver",
     "solve": "lgpjax.nlp.solver",
     "solve_device": "lgpjax.nlp.solver",
-    "to_device": "lgpjax.nlp.solver",
     "solve_problems": "lgpjax.nlp.solver",
+    "to_device": "lgpjax.nlp.batch",
+    "enable_compile_cache": "lgpjax.nlp.compile_cache",
     "solve_problems_ipopt": "lgpjax.nlp.ipopt",
 }
 
@@ -40,6 +44,7 @@ __all__ = [
     "STATUS_NAMES",
     "BatchSolution",
     "Bucket",
+    "Multipliers",
     "NLPProblem",
     "NLPSolution",
     "Obstacle",
@@ -50,14 +55,17 @@ __all__ = [
     "Weights",
     "build_batch",
     "bucket_for",
-    "to_device",
+    "enable_compile_cache",
     "initial_path",
+    "merge_buckets",
     "ranking_cost",
     "ranking_costs",
+    "shifted_warm_start",
     "solve",
     "solve_device",
     "solve_problems",
     "solve_problems_ipopt",
+    "to_device",
 ]
 
 

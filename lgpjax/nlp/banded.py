@@ -206,10 +206,10 @@ def backward(L: Array, inv_diag: Array, W: Array, y: Array, unroll: int = 1) -> 
     return z
 
 
-def solve_block_tridiagonal(A: Array, C: Array, rhs: Array) -> Array:
+def solve_block_tridiagonal(A: Array, C: Array, rhs: Array, unroll: int = 1) -> Array:
     """Solve ``M z = rhs`` for SPD block-tridiagonal ``M = (A, C)``: ``A, C [nb, n, n, *B]``, ``rhs``/result ``[nb, n, *B]``."""
-    L, inv, W, y = cholesky_forward(A, C, rhs)
-    return backward(L, inv, W, y)
+    L, inv, W, y = cholesky_forward(A, C, rhs, unroll)
+    return backward(L, inv, W, y, unroll)
 
 
 def _lapack_one(A: Array, C: Array, rhs: Array) -> Array:
@@ -240,7 +240,7 @@ def _lapack_one(A: Array, C: Array, rhs: Array) -> Array:
     return z
 
 
-def solve_block_tridiagonal_lapack(A: Array, C: Array, rhs: Array) -> Array:
+def solve_block_tridiagonal_lapack(A: Array, C: Array, rhs: Array, unroll: int = 1) -> Array:
     """:func:`solve_block_tridiagonal` with per-block LAPACK / cuSOLVER calls (``vmap`` over ``*B``)."""
     batch = A.shape[3:]
     if not batch:
@@ -253,9 +253,9 @@ def solve_block_tridiagonal_lapack(A: Array, C: Array, rhs: Array) -> Array:
     return jnp.moveaxis(z, 0, -1).reshape((nb, n) + batch)
 
 
-def _solver(method: str):
+def _solver(method: str, unroll: int = 1):
     if method == "scan":
-        return solve_block_tridiagonal
+        return lambda A, C, r: solve_block_tridiagonal(A, C, r, unroll)
     if method == "cyclic":
         return solve_block_tridiagonal_cyclic
     if method == "lapack":
@@ -275,7 +275,8 @@ def solve_banded(D: Array, L1: Array, L2: Array, rhs: Array, block_size: int, me
     return z.reshape(S, 2)
 
 
-def solve_banded_batch(D: Array, L1: Array, L2: Array, rhs: Array, block_size: int, method: str = "scan") -> Array:
+def solve_banded_batch(D: Array, L1: Array, L2: Array, rhs: Array, block_size: int, method: str = "scan",
+                       unroll: int = 1) -> Array:
     """:func:`solve_banded` for a batch (leading axis ``N``: bands ``[N, S, 2, 2]``, ``rhs [N, S, 2]``).
 
     The blocks are laid out batch-last (``[nb, n, n, N]``) so that every elementwise op
@@ -286,7 +287,7 @@ def solve_banded_batch(D: Array, L1: Array, L2: Array, rhs: Array, block_size: i
     A, C = jax.vmap(lambda d, l1, l2: bands_to_blocks(d, l1, l2, block_size))(D, L1, L2)
     A, C = (jnp.moveaxis(m, 0, -1) for m in (A, C))  # [nb, n, n, N]
     r = jnp.moveaxis(rhs.reshape(N, nb, n), 0, -1)  # [nb, n, N]
-    z = _solver(method)(A, C, r)
+    z = _solver(method, unroll)(A, C, r)
     return jnp.moveaxis(z, -1, 0).reshape(N, S, 2)
 
 

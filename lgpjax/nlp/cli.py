@@ -7,7 +7,7 @@
   writes one solution a line in input order, atomically. Exit 0 when the file was
   solved, whatever the verdicts (infeasible problems are results, not errors).
 * ``lgpjax nlp example --out FILE [--n N] [--seed S]`` writes ``N`` random realistic
-  problems on the reference scene (:func:`lgpjax.nlp.instances.example_problems`).
+  problems on the reference scene (:func:`lgpjax.lgp.instances.example_problems`).
 
 Argument parsing is light; JAX and CasADi are imported by the handlers.
 """
@@ -52,7 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="solve batched trajectory NLPs (JAX augmented-Lagrangian Gauss-Newton, or IPOPT)",
         description=(
             "Trajectory NLPs of LGP skeletons: minimise acceleration + obstacle potential subject to "
-            "waypoint circles and obstacle clearance (issue 3's exact NLP)."
+            "waypoint circles and obstacle clearance (static, time-windowed and moving discs)."
         ),
     )
     nlp.set_defaults(func=lambda args: _print_help(nlp))
@@ -78,6 +78,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--tol", type=_positive_tol, default=DEFAULT_TOL,
         help=f"feasibility tolerance on max_violation, metres (default {DEFAULT_TOL:g})",
     )
+    solve.add_argument("--starts", type=_count, default=1,
+                       help="jax: solve every problem from this many initialisations in the same batch and keep "
+                            "the best feasible one (default 1)")
+    solve.add_argument("--no-compile-cache", action="store_true",
+                       help="jax: do not use the persistent compilation cache (also: LGPJAX_COMPILE_CACHE=0)")
     solve.set_defaults(func=_solve)
 
     example = commands.add_parser(
@@ -85,13 +90,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="write random realistic problems (reference scene) as a JSONL problems file",
         description=(
             "Write N random skeleton NLPs on the reference scene (table, shelves, chairs, 1-3 humans; "
-            "waypoints on limit circles; move 30 / pick 5 / place 5 steps) to --out, ready for 'nlp solve'."
+            "moves end on limit circles, pick / place hold there; move 30 / pick 5 / place 5 steps) to "
+            "--out, ready for 'nlp solve'."
         ),
     )
     example.add_argument("--out", required=True, metavar="FILE", help="output JSONL file (written atomically)")
     example.add_argument("--n", type=_count, default=8, help="number of problems (default 8)")
     example.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    example.add_argument("--humans", default="static,window,moving", type=_disc_kinds,
+                         help="kinds of human discs to draw from: static, window (a time window), moving "
+                              "(a walking path); comma-separated (default all three)")
     example.set_defaults(func=_example)
+
+
+def _disc_kinds(text: str) -> str:
+    kinds = [k.strip() for k in text.split(",") if k.strip()]
+    known = ("static", "window", "moving")
+    bad = [k for k in kinds if k not in known]
+    if not kinds or bad:
+        raise argparse.ArgumentTypeError(f"--humans takes a comma-separated subset of {', '.join(known)}, got {text!r}")
+    return ",".join(kinds)
 
 
 def _print_help(parser: argparse.ArgumentParser) -> int:
@@ -100,15 +118,19 @@ def _print_help(parser: argparse.ArgumentParser) -> int:
 
 
 def _solve(args: argparse.Namespace) -> int:
+    from lgpjax.fileio import check_output_path as check_not_an_input
     from lgpjax.nlp.io import check_output_path, read_problems, write_solutions
 
+    check_not_an_input(args.out, inputs=[args.problems])  # --out X.jsonl must not replace the problems
     problems = read_problems(args.problems)
     check_output_path(args.out)
     start = time.perf_counter()
     if args.backend == "jax":
+        from lgpjax.nlp.compile_cache import enable_compile_cache
         from lgpjax.nlp.solver import SolverOptions, solve_problems
 
-        solutions = solve_problems(problems, SolverOptions(tol=args.tol))
+        enable_compile_cache(disabled=args.no_compile_cache)
+        solutions = solve_problems(problems, SolverOptions(tol=args.tol, starts=args.starts))
     elif args.backend == "ipopt":
         from lgpjax.nlp.ipopt import solve_problems_ipopt
 
@@ -119,6 +141,9 @@ def _solve(args: argparse.Namespace) -> int:
     if [s.id for s in solutions] != [p.id for p in problems]:  # pragma: no cover - a solver bug
         raise RuntimeError("the solver returned solutions out of input order")
     write_solutions(args.out, solutions)
+    for s in solutions:
+        for note in s.warnings:
+            print(f"lgpjax nlp solve: warning: problem {s.id!r}: {note}", file=sys.stderr)
     n_feasible = sum(bool(s.feasible) for s in solutions)
     print(
         f"{len(solutions)} problems, {n_feasible} feasible at tol {args.tol:g} "
@@ -129,10 +154,13 @@ def _solve(args: argparse.Namespace) -> int:
 
 
 def _example(args: argparse.Namespace) -> int:
-    from lgpjax.nlp.instances import example_problems
+    from lgpjax.fileio import check_output_path, check_seed
+    from lgpjax.lgp.instances import example_problems
     from lgpjax.nlp.io import write_problems
 
-    problems = example_problems(args.n, seed=args.seed)
+    check_seed(args.seed)
+    check_output_path(args.out)
+    problems = example_problems(args.n, seed=args.seed, disc_kinds=tuple(args.humans.split(",")))
     write_problems(args.out, problems)
     print(f"{len(problems)} problems (seed {args.seed}) -> {args.out}")
     return 0

@@ -1,27 +1,33 @@
-"""JSONL input and output of the ``lgpjax nlp solve`` contract (issue 3).
+"""JSONL input and output of the ``lgpjax nlp solve`` contract.
 
 Input, one JSON object a line (blank lines are skipped)::
 
     {"id": str, "dt": 0.1, "x0": [x, y], "T": int,
-     "waypoints": [{"t": int, "center": [x, y], "radius": r}, ...],
-     "obstacles": [{"center": [x, y], "radius": r}, ...],
+     "waypoints": [{"t": int, "center": [x, y], "radius": r, "t_end": null or int}, ...],
+     "obstacles": [{"center": [x, y], "radius": r, "window": null or [t_from, t_to], "name": null or str}
+                   or {"centers": [[x, y] x (T + 1)], "radius": r, ...}, ...],
      "robot_radius": 0.1,
      "weights": {"acceleration": 20, "velocity": 0, "obstacle": 1000, "alpha": 7, "gamma": 60},
-     "margin": 0.0, "init": null or [[x, y] x T]}
+     "margin": 0.0, "init": null or [[x, y] x T], "x_prev": null or [x, y],
+     "init_multipliers": null or {"equality": [T numbers], "inequality": [T numbers]}}
 
-Required keys: ``id``, ``x0``, ``T``, ``waypoints`` (non-empty, ``t`` strictly
-increasing in ``1..T``, the last at ``t = T``: the goal manifold) and ``obstacles``
-(may be empty). The others take the defaults of :mod:`lgpjax.nlp.problem`, also
-each missing key of ``weights``. Every error (malformed JSON, a missing, unknown
-or duplicate key, a wrong type, a non-finite number, ``T < 1``, ``t`` outside
-``1..T``, a negative radius, ``init`` of the wrong shape, a duplicate id, an empty
-file) raises :class:`NLPInputError` naming the file, the line and the field.
+Required keys: ``id``, ``x0``, ``T``, ``waypoints`` (non-empty; each holds its equality at
+steps ``t .. t_end`` (``t_end`` defaults to ``t``), inside ``1..T``, and the waypoints'
+steps increase strictly without overlapping) and ``obstacles`` (may be empty; a static
+disc has ``center``, a moving one ``centers``, one per step ``0..T``; ``window`` limits a
+disc to the steps ``t_from..t_to``). The others take the defaults of
+:mod:`lgpjax.nlp.problem`, also each missing key of ``weights``. Every error (malformed
+JSON, a missing, unknown or duplicate key, a wrong type, a non-finite number, ``T``
+outside ``1..MAX_STEPS``, a step outside ``1..T``, a negative radius, ``init`` of the
+wrong shape, a duplicate id, an empty file) raises :class:`NLPInputError` naming the
+file, the line and the field.
 
-Output, one line per problem in input order, exactly the keys
-``id, status, feasible, cost, max_violation, trajectory, iterations, time_s``
-(non-finite floats are written as ``null``, so every line is standard JSON). Files
-are written atomically: a temporary file in the target directory is renamed over
-the target with :func:`os.replace`, so an error never leaves a partial file.
+Output, one line per problem in input order, with the keys
+``id, status, feasible, cost, max_violation, trajectory, iterations, time_s, warnings,
+multipliers`` (``multipliers`` is null from the IPOPT backend; non-finite floats are
+written as ``null``, so every line is standard JSON). Files are written atomically: a
+temporary file in the target directory is renamed over the target with
+:func:`os.replace`, so an error never leaves a partial file.
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from lgpjax.errors import LgpjaxError
-from lgpjax.nlp.problem import NLPProblem, NLPSolution, Obstacle, Waypoint, Weights
+from lgpjax.nlp.problem import MAX_STEPS, Multipliers, NLPProblem, NLPSolution, Obstacle, Waypoint, Weights
 
 
 class NLPInputError(LgpjaxError):
@@ -46,14 +52,18 @@ class NLPInputError(LgpjaxError):
 
 
 PROBLEM_KEYS: tuple[str, ...] = (
-    "id", "dt", "x0", "T", "waypoints", "obstacles", "robot_radius", "weights", "margin", "init",
+    "id", "dt", "x0", "T", "waypoints", "obstacles", "robot_radius", "weights", "margin", "init", "x_prev",
+    "init_multipliers",
 )
 REQUIRED_PROBLEM_KEYS: tuple[str, ...] = ("id", "x0", "T", "waypoints", "obstacles")
-WAYPOINT_KEYS: tuple[str, ...] = ("t", "center", "radius")
-OBSTACLE_KEYS: tuple[str, ...] = ("center", "radius")
+WAYPOINT_KEYS: tuple[str, ...] = ("t", "center", "radius", "t_end")
+REQUIRED_WAYPOINT_KEYS: tuple[str, ...] = ("t", "center", "radius")
+OBSTACLE_KEYS: tuple[str, ...] = ("center", "centers", "radius", "window", "name")
 WEIGHT_KEYS: tuple[str, ...] = ("acceleration", "velocity", "obstacle", "alpha", "gamma")
+MULTIPLIER_KEYS: tuple[str, ...] = ("equality", "inequality")
 SOLUTION_KEYS: tuple[str, ...] = (
-    "id", "status", "feasible", "cost", "max_violation", "trajectory", "iterations", "time_s",
+    "id", "status", "feasible", "cost", "max_violation", "trajectory", "iterations", "time_s", "warnings",
+    "multipliers",
 )
 
 _DEFAULTS = NLPProblem(id="", x0=(0.0, 0.0), T=1, waypoints=(), obstacles=())
@@ -152,8 +162,8 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
     if not isinstance(problem_id, str) or not problem_id:
         line.fail("id", f"must be a non-empty string, got {_describe(problem_id)}")
     T = line.integer(obj["T"], "T")
-    if T < 1:
-        line.fail("T", f"must be >= 1, got {T}")
+    if not 1 <= T <= MAX_STEPS:
+        line.fail("T", f"must be in 1..{MAX_STEPS} (the size limit of one NLP), got {T}")
     x0 = line.point(obj["x0"], "x0")
     dt = line.bounded(obj.get("dt", _DEFAULTS.dt), "dt", minimum=0.0, strict=True)
     robot_radius = line.bounded(obj.get("robot_radius", _DEFAULTS.robot_radius), "robot_radius", minimum=0.0)
@@ -173,22 +183,24 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
     if not isinstance(raw_waypoints, list) or not raw_waypoints:
         line.fail("waypoints", f"must be a non-empty list of waypoint objects, got {_describe(raw_waypoints)}")
     waypoints = []
+    last_step = 0
     for k, raw in enumerate(raw_waypoints):
         field = f"waypoints[{k}]"
-        line.object_(raw, field, WAYPOINT_KEYS, WAYPOINT_KEYS)
+        line.object_(raw, field, WAYPOINT_KEYS, REQUIRED_WAYPOINT_KEYS)
         t = line.integer(raw["t"], f"{field}.t")
         if not 1 <= t <= T:
             line.fail(f"{field}.t", f"must be in 1..T = 1..{T}, got {t}")
-        if waypoints and t <= waypoints[-1].t:
-            line.fail(f"{field}.t", f"waypoint times must increase strictly, got {t} after {waypoints[-1].t}")
+        if t <= last_step:
+            line.fail(f"{field}.t", f"waypoint steps must increase strictly without overlap, got {t} after {last_step}")
+        t_end = raw.get("t_end")
+        if t_end is not None:
+            t_end = line.integer(t_end, f"{field}.t_end")
+            if not t <= t_end <= T:
+                line.fail(f"{field}.t_end", f"must be in t..T = {t}..{T} (or null), got {t_end}")
         center = line.point(raw["center"], f"{field}.center")
         radius = line.bounded(raw["radius"], f"{field}.radius", minimum=0.0)
-        waypoints.append(Waypoint(t, center, radius))
-    if waypoints[-1].t != T:
-        line.fail(
-            f"waypoints[{len(waypoints) - 1}].t",
-            f"the last waypoint is the goal manifold and must be at t = T = {T}, got {waypoints[-1].t}",
-        )
+        waypoints.append(Waypoint(t, center, radius, t_end))
+        last_step = t if t_end is None else t_end
 
     raw_obstacles = obj["obstacles"]
     if not isinstance(raw_obstacles, list):
@@ -196,10 +208,30 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
     obstacles = []
     for i, raw in enumerate(raw_obstacles):
         field = f"obstacles[{i}]"
-        line.object_(raw, field, OBSTACLE_KEYS, OBSTACLE_KEYS)
-        center = line.point(raw["center"], f"{field}.center")
+        line.object_(raw, field, OBSTACLE_KEYS, ("radius",))
         radius = line.bounded(raw["radius"], f"{field}.radius", minimum=0.0)
-        obstacles.append(Obstacle(center, radius))
+        window = raw.get("window")
+        if window is not None:
+            if not isinstance(window, list) or len(window) != 2:
+                line.fail(f"{field}.window", f"must be null or [t_from, t_to], got {_describe(window)}")
+            window = (line.integer(window[0], f"{field}.window[0]"), line.integer(window[1], f"{field}.window[1]"))
+            if not 0 <= window[0] <= window[1]:
+                line.fail(f"{field}.window", f"must satisfy 0 <= t_from <= t_to, got {list(window)}")
+        name = raw.get("name")
+        if name is not None and not isinstance(name, str):
+            line.fail(f"{field}.name", f"must be null or a string, got {_describe(name)}")
+        has_center, has_centers = raw.get("center") is not None, raw.get("centers") is not None
+        if has_center == has_centers:
+            line.fail(field, "needs exactly one of 'center' (a static disc) and 'centers' (a moving disc)")
+        if has_center:
+            obstacles.append(Obstacle(line.point(raw["center"], f"{field}.center"), radius, window, None, name))
+        else:
+            centers = raw["centers"]
+            if not isinstance(centers, list) or len(centers) != T + 1:
+                size = f"a list of {len(centers)} rows" if isinstance(centers, list) else _describe(centers)
+                line.fail(f"{field}.centers", f"must be a list of T + 1 = {T + 1} points [x, y] (steps 0..T), got {size}")
+            path = np.array([line.point(row, f"{field}.centers[{t}]") for t, row in enumerate(centers)], dtype=float)
+            obstacles.append(Obstacle.moving(path, radius, window=window, name=name))
 
     init = None
     raw_init = obj.get("init")
@@ -208,6 +240,22 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
             size = f"a list of {len(raw_init)} rows" if isinstance(raw_init, list) else _describe(raw_init)
             line.fail("init", f"must be null or a list of T = {T} points [x, y], got {size}")
         init = np.array([line.point(row, f"init[{t}]") for t, row in enumerate(raw_init)], dtype=float)
+    x_prev = None if obj.get("x_prev") is None else line.point(obj["x_prev"], "x_prev")
+    init_multipliers = None
+    raw_mult = obj.get("init_multipliers")
+    if raw_mult is not None:
+        line.object_(raw_mult, "init_multipliers", MULTIPLIER_KEYS, MULTIPLIER_KEYS)
+        values = {}
+        for key in MULTIPLIER_KEYS:
+            field = f"init_multipliers.{key}"
+            row = raw_mult[key]
+            if not isinstance(row, list) or len(row) != T:
+                size = f"a list of {len(row)} numbers" if isinstance(row, list) else _describe(row)
+                line.fail(field, f"must be a list of T = {T} numbers, got {size}")
+            values[key] = np.array([line.number_(v, f"{field}[{t}]") for t, v in enumerate(row)], dtype=float)
+        if np.any(values["inequality"] < 0):
+            line.fail("init_multipliers.inequality", "must be >= 0 (inequality multipliers)")
+        init_multipliers = Multipliers(values["equality"], values["inequality"])
 
     return NLPProblem(
         id=problem_id,
@@ -220,6 +268,8 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
         weights=weights,
         margin=margin,
         init=init,
+        init_multipliers=init_multipliers,
+        x_prev=x_prev,
     )
 
 
@@ -289,31 +339,50 @@ def solution_to_json(solution: NLPSolution) -> dict[str, Any]:
         "trajectory": [[_finite_or_none(v) for v in row] for row in trajectory.reshape(-1, 2)],
         "iterations": int(solution.iterations),
         "time_s": _finite_or_none(solution.time_s),
+        "warnings": list(solution.warnings),
+        "multipliers": None if solution.multipliers is None else {
+            "equality": [_finite_or_none(v) for v in np.asarray(solution.multipliers.equality, float)],
+            "inequality": [_finite_or_none(v) for v in np.asarray(solution.multipliers.inequality, float)],
+        },
     }
     assert tuple(record) == SOLUTION_KEYS
+    return record
+
+
+def _obstacle_to_json(o: Obstacle) -> dict[str, Any]:
+    record: dict[str, Any] = {}
+    if o.centers is None:
+        record["center"] = [float(o.center[0]), float(o.center[1])]
+    else:
+        record["centers"] = np.asarray(o.centers, dtype=float).tolist()
+    record["radius"] = float(o.radius)
+    record["window"] = None if o.window is None else [int(o.window[0]), int(o.window[1])]
+    record["name"] = o.name
     return record
 
 
 def problem_to_json(problem: NLPProblem) -> dict[str, Any]:
     """The input record of ``problem`` with every key written out (defaults included)."""
     w = problem.weights
+    m = problem.init_multipliers
     return {
         "id": problem.id,
         "dt": float(problem.dt),
         "x0": [float(problem.x0[0]), float(problem.x0[1])],
         "T": int(problem.T),
         "waypoints": [
-            {"t": int(wp.t), "center": [float(wp.center[0]), float(wp.center[1])], "radius": float(wp.radius)}
+            {"t": int(wp.t), "center": [float(wp.center[0]), float(wp.center[1])], "radius": float(wp.radius),
+             "t_end": None if wp.t_end is None else int(wp.t_end)}
             for wp in problem.waypoints
         ],
-        "obstacles": [
-            {"center": [float(o.center[0]), float(o.center[1])], "radius": float(o.radius)}
-            for o in problem.obstacles
-        ],
+        "obstacles": [_obstacle_to_json(o) for o in problem.obstacles],
         "robot_radius": float(problem.robot_radius),
         "weights": {key: float(getattr(w, key)) for key in WEIGHT_KEYS},
         "margin": float(problem.margin),
         "init": None if problem.init is None else np.asarray(problem.init, dtype=float).tolist(),
+        "x_prev": None if problem.x_prev is None else [float(problem.x_prev[0]), float(problem.x_prev[1])],
+        "init_multipliers": None if m is None else {
+            "equality": np.asarray(m.equality, float).tolist(), "inequality": np.asarray(m.inequality, float).tolist()},
     }
 
 

@@ -1,24 +1,28 @@
 """IPOPT baseline: the very same trajectory NLP built with CasADi and solved by IPOPT.
 
-For tests and benchmarks of the JAX solver. The NLP (issue 3, ``lgpjax.nlp.problem``)
-is written once here as CasADi SX expressions of the stacked free variables
-``X = [x_1 .. x_T]`` (2 x T), with ``x_0`` fixed and ``x_{-1} = x_0``:
+For tests and benchmarks of the JAX solver. The NLP (:mod:`lgpjax.nlp.problem`) is
+written once here as CasADi SX expressions of the stacked free variables
+``X = [x_1 .. x_T]`` (2 x T), with ``x_0`` fixed and ``x_{-1} = x_prev`` (default ``x_0``):
 
 * ``f(X) = w_acc dt sum_{t=0}^{T-1} ||x_{t+1} - 2x_t + x_{t-1}||^2 / dt^4
-  + w_vel dt sum_{t=0}^{T-1} ||x_{t+1} - x_t||^2 / dt^2 + w_obs dt sum_{t=1}^T exp(-alpha d(x_t))``
-* ``h_k(X) = ||x_{t_k} - c_k|| - r_k = 0`` for every waypoint,
-* ``d(x_t) - margin >= 0`` for ``t = 1..T``, where ``d`` is the soft-min
-  ``-(1/gamma) log sum_i exp(-gamma d_i)`` of ``d_i = ||x - c_i|| - r_i - rho``, evaluated
-  with the usual shift by ``m = min_i d_i`` (``d = m - (1/gamma) log sum_i exp(-gamma (d_i - m))``,
-  the same value, no underflow).
+  + w_vel dt sum_{t=0}^{T-1} ||x_{t+1} - x_t||^2 / dt^2
+  + w_obs dt sum_{t=0}^{T-1} exp(-alpha d(x_t, t)) ||x_{t+1} - x_t||^2 / dt^2``
+  (only at steps where some disc is present);
+* ``h_s(X) = ||x_s - c_k|| - r_k = 0`` at every step ``s = t_k .. t_end_k`` of every waypoint;
+* ``d(x_t, t) - margin >= 0`` for ``t = 1..T`` (steps where some disc is present), where
+  ``d`` is the soft-min ``-(1/gamma) log sum_{i present at t} exp(-gamma d_i)`` of
+  ``d_i = ||x - c_i(t)|| - r_i - rho``, evaluated with the usual shift by
+  ``m = min_i d_i`` (the same value, no underflow). Built step by step, so windows and
+  moving discs enter exactly as in the JAX backend.
 
 IPOPT uses the exact Hessian of the Lagrangian (CasADi's AD) and MUMPS. The
 baseline settings (:class:`IpoptOptions`) make IPOPT converge tightly on this NLP
-(``tol 1e-8``), which is stricter than the paper's (DESIGN.md section 4: tol 9e-3,
-200 iterations), so the baseline's cost is a reference optimum for the accuracy tests.
+(``tol 1e-8``), stricter than the reference optimiser's (tol 9e-3, 200 iterations),
+so the baseline's cost is a reference optimum for the accuracy tests;
+:meth:`IpoptOptions.reference` gives the reference optimiser's settings.
 
 Both backends start from the same point: ``problem.init`` when given, else
-:func:`lgpjax.nlp.ranking.initial_path`.
+:func:`lgpjax.nlp.init_path.initial_path`.
 
 CasADi is an optional dependency (the ``ipopt`` extra); it is imported inside the
 functions and a missing install raises :class:`IpoptUnavailableError`.
@@ -63,6 +67,11 @@ class IpoptOptions:
     linear_solver: str = "mumps"
     print_level: int = 0
 
+    @staticmethod
+    def reference() -> "IpoptOptions":
+        """The reference optimiser's settings: tol 9e-3, acceptable 1e-2, constraint violation 2e-2, 200 iterations."""
+        return IpoptOptions(tol=9e-3, constr_viol_tol=2e-2, acceptable_tol=1e-2, max_iter=200)
+
     def casadi_options(self) -> dict[str, Any]:
         """The ``nlpsol`` option dictionary."""
         return {
@@ -97,41 +106,44 @@ def _casadi():
 
 
 def _expressions(problem: NLPProblem, ca) -> tuple[Any, Any, Any, Any]:
-    """SX expressions ``(X, f, h, d)``: variables 2 x T, cost, waypoint residuals [K], smooth distances [T]."""
+    """SX expressions ``(X, f, h, d)``: variables 2 x T, cost, equality residuals, constrained smooth distances."""
     T = problem.T
     w = problem.weights
     dt = float(problem.dt)
     X = ca.SX.sym("x", 2, T)
     x0 = ca.DM(np.asarray(problem.x0, dtype=float).reshape(2, 1))
-    P = ca.horzcat(x0, x0, X)  # column j holds x_{j-1}: x_{-1}, x_0, x_1, ..., x_T
+    xp = x0 if problem.x_prev is None else ca.DM(np.asarray(problem.x_prev, dtype=float).reshape(2, 1))
+    P = ca.horzcat(xp, x0, X)  # column j holds x_{j-1}: x_{-1}, x_0, x_1, ..., x_T
     acc = P[:, 2 : T + 2] - 2 * P[:, 1 : T + 1] + P[:, 0:T]  # x_{t+1} - 2x_t + x_{t-1}, t = 0..T-1
     vel = P[:, 2 : T + 2] - P[:, 1 : T + 1]  # x_{t+1} - x_t, t = 0..T-1
     f = w.acceleration * dt / dt**4 * ca.sumsqr(acc)
     if w.velocity != 0.0:
         f = f + w.velocity * dt / dt**2 * ca.sumsqr(vel)
     rho = float(problem.robot_radius)
-    if problem.obstacles:
-        dists = [
-            ca.sqrt((X[0, :] - o.center[0]) ** 2 + (X[1, :] - o.center[1]) ** 2) - o.radius - rho
-            for o in problem.obstacles
-        ]
-        m = dists[0]
-        for di in dists[1:]:
-            m = ca.fmin(m, di)
-        total = 0
-        for di in dists:
-            total = total + ca.exp(-w.gamma * (di - m))
-        d = m - ca.log(total) / w.gamma  # 1 x T
-        f = f + w.obstacle * dt * ca.sum2(ca.exp(-w.alpha * d))
-    else:
-        d = ca.SX.zeros(1, 0)
-    h = ca.vertcat(
-        *[
-            ca.sqrt((X[0, wp.t - 1] - wp.center[0]) ** 2 + (X[1, wp.t - 1] - wp.center[1]) ** 2) - wp.radius
-            for wp in problem.waypoints
-        ]
-    ) if problem.waypoints else ca.SX.zeros(0, 1)
-    return X, f, h, d.T
+    distances: list[Any] = []  # d(x_t, t) for t = 0..T (None where no disc is present)
+    for t in range(T + 1):
+        discs = [(ob.center_at(t), ob.radius) for ob in problem.obstacles if ob.active_at(t)]
+        if not discs:
+            distances.append(None)
+            continue
+        point = P[:, t + 1]
+        centers = np.array([c for c, _ in discs])
+        reach = np.array([r + rho for _, r in discs])
+        di = ca.sqrt((point[0] - ca.DM(centers[:, 0])) ** 2 + (point[1] - ca.DM(centers[:, 1])) ** 2) - ca.DM(reach)
+        m = ca.mmin(di)
+        distances.append(m - ca.log(ca.sum1(ca.exp(-w.gamma * (di - m)))) / w.gamma)
+    potential = [ca.exp(-w.alpha * distances[t]) * ca.sumsqr(vel[:, t]) for t in range(T) if distances[t] is not None]
+    if potential:
+        f = f + w.obstacle * dt / dt**2 * ca.sum1(ca.vertcat(*potential))
+    d = ca.vertcat(*[distances[t] for t in range(1, T + 1) if distances[t] is not None])
+    if d.numel() == 0:
+        d = ca.SX.zeros(0, 1)
+    rows = []
+    for wp in problem.waypoints:
+        for step in range(wp.t, wp.last + 1):
+            rows.append(ca.sqrt((X[0, step - 1] - wp.center[0]) ** 2 + (X[1, step - 1] - wp.center[1]) ** 2) - wp.radius)
+    h = ca.vertcat(*rows) if rows else ca.SX.zeros(0, 1)
+    return X, f, h, d
 
 
 def _evaluate(problem: NLPProblem, function, trajectory: np.ndarray) -> tuple[float, float]:
@@ -156,7 +168,7 @@ def _start_point(problem: NLPProblem) -> np.ndarray:
     """``[T, 2]`` initial guess shared with the JAX backend."""
     if problem.init is not None:
         return np.asarray(problem.init, dtype=float).reshape(problem.T, 2)
-    from lgpjax.nlp.ranking import initial_path
+    from lgpjax.nlp.init_path import initial_path
 
     return np.asarray(initial_path(problem), dtype=float).reshape(problem.T, 2)
 

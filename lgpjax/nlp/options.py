@@ -1,0 +1,168 @@
+"""Solver settings: static structure (shapes, loop budgets, modes) apart from traced numbers.
+
+:class:`SolverOptions` is what users set (one frozen dataclass, every field documented).
+The solver splits it in two:
+
+* :class:`SolverStatic` (hashable, the ``jit`` key): loop budgets, dtype, linear solver,
+  Hessian mode, block size: changing one compiles a new solver;
+* :class:`SolverParams` (a pytree of scalars, traced): tolerances, penalty schedule,
+  damping: changing one reuses the compiled solver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from lgpjax.errors import ConfigError
+from lgpjax.nlp.problem import DEFAULT_TOL
+
+HESSIAN_MODES = ("hybrid", "exact", "newton", "gauss_newton")
+LINEAR_SOLVERS = ("scan", "cyclic", "lapack")
+
+
+class SolverStatic(NamedTuple):
+    """The compile-time part of :class:`SolverOptions` (see its field docs)."""
+
+    outer_iterations: int
+    inner_iterations: int
+    line_search_steps: int
+    dtype: str
+    block_size: int
+    linear_solver: str
+    hessian: str
+    scan_unroll: int
+
+
+class SolverParams(NamedTuple):
+    """The traced part of :class:`SolverOptions` (scalars; see its field docs)."""
+
+    tol: object
+    violation_target: object
+    mu_init: object
+    mu_init_eq: object
+    mu_increase: object
+    mu_max: object
+    damping_init: object
+    inner_rtol: object
+    cost_rtol: object
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Solver configuration.
+
+    Attributes (static: a change compiles a new solver):
+      outer_iterations: budget of augmented-Lagrangian (multiplier) updates.
+      inner_iterations: budget of damped Newton steps per outer iteration.
+      line_search_steps: number of candidate step lengths ``1, 1/2, ..., 2^{1-n}``.
+      dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU).
+      block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
+        ``step_multiple``): 2 on CPU, 4..16 on GPU (fewer sequential steps).
+      linear_solver: ``"scan"`` (sequential block Cholesky), ``"cyclic"`` (block cyclic
+        reduction, ``log2`` depth: for GPUs) or ``"lapack"`` (per-block LAPACK / cuSOLVER calls).
+      hessian: ``"hybrid"`` (default), ``"exact"``, ``"newton"`` or ``"gauss_newton"``
+        (see :mod:`lgpjax.nlp.derivatives`).
+      scan_unroll: unroll factor of the Cholesky scans.
+      step_multiple: padded horizons are multiples of this (shape buckets; host side).
+      chunk_iterations: :func:`lgpjax.nlp.solver.solve` runs the batch-level loop in chunks
+        of this many Newton steps and, between chunks, gathers the problems still running
+        into a smaller batch (a power of two), so that the few problems needing the whole
+        budget run at small width. None: one call for the whole solve.
+      starts: multi-start: every problem is solved from this many initialisations in the
+        same batch (the given / default path and ``starts - 1`` detours,
+        :mod:`lgpjax.nlp.multistart`) and the best feasible result is kept.
+
+    Attributes (traced: a change reuses the compiled solver):
+      tol: feasibility tolerance on ``max_violation`` (m).
+      violation_target: convergence also needs ``max_violation <= violation_target * tol``.
+      mu_init: initial penalty of every inequality.
+      mu_init_eq: initial penalty of every equality (None: ``mu_init``). The equalities start
+        stiffer: the initial paths meet them already, and a stiff start saves outer iterations.
+      mu_increase: factor applied to a constraint's penalty when its violation stalls.
+      mu_max: penalty cap (None: 1e8 for float64, 1e6 for float32); reaching it on a
+        violated constraint is the infeasibility verdict.
+      damping_init: initial Levenberg-Marquardt damping (relative to ``diag(H)``).
+      inner_rtol: an inner loop stops when a step lowers the merit, or predicts to lower it,
+        by less than this fraction.
+      cost_rtol: an outer loop converges (when feasible) once the cost changes by less
+        than this fraction between outer iterations.
+    """
+
+    outer_iterations: int = 32
+    inner_iterations: int = 8
+    line_search_steps: int = 6
+    dtype: str = "float64"
+    block_size: int = 2
+    linear_solver: str = "scan"
+    hessian: str = "hybrid"
+    scan_unroll: int = 1
+    step_multiple: int = 64
+    chunk_iterations: int | None = 32
+    starts: int = 1
+    tol: float = DEFAULT_TOL
+    violation_target: float = 0.1
+    mu_init: float = 1e4
+    mu_init_eq: float | None = 1e5
+    mu_increase: float = 10.0
+    mu_max: float | None = None
+    damping_init: float = 1e-4
+    inner_rtol: float = 1e-6
+    cost_rtol: float = 1e-4
+
+    def __post_init__(self) -> None:
+        def bad(name: str, value, expected: str) -> ConfigError:
+            return ConfigError(f"SolverOptions.{name} must be {expected}, got {value!r}")
+
+        for name in ("outer_iterations", "inner_iterations", "line_search_steps", "block_size", "step_multiple",
+                     "scan_unroll", "starts"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise bad(name, value, "an integer >= 1")
+        if self.chunk_iterations is not None and (
+            not isinstance(self.chunk_iterations, int) or self.chunk_iterations < 1
+        ):
+            raise bad("chunk_iterations", self.chunk_iterations, "None or an integer >= 1")
+        if self.dtype not in ("float64", "float32"):
+            raise bad("dtype", self.dtype, "'float64' or 'float32'")
+        if self.linear_solver not in LINEAR_SOLVERS:
+            raise bad("linear_solver", self.linear_solver, "one of " + ", ".join(map(repr, LINEAR_SOLVERS)))
+        if self.hessian not in HESSIAN_MODES:
+            raise bad("hessian", self.hessian, "one of " + ", ".join(map(repr, HESSIAN_MODES)))
+        if self.block_size < 2 or self.step_multiple % self.block_size:
+            raise bad("block_size", self.block_size, f">= 2 and a divisor of step_multiple={self.step_multiple}")
+        for name in ("tol", "mu_init", "damping_init", "cost_rtol"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0 and value < float("inf")):
+                raise bad(name, value, "a finite number > 0")
+        if not 0 < self.violation_target <= 1:
+            raise bad("violation_target", self.violation_target, "in (0, 1]")
+        if not self.mu_increase > 1:
+            raise bad("mu_increase", self.mu_increase, "> 1")
+        if self.mu_max is not None and not self.mu_max >= max(self.mu_init, self.mu_init_eq or 0.0):
+            raise bad("mu_max", self.mu_max, "None or >= mu_init and mu_init_eq")
+        if not 0 < self.inner_rtol < 1:
+            raise bad("inner_rtol", self.inner_rtol, "in (0, 1)")
+        if self.mu_init_eq is not None and not self.mu_init_eq > 0:
+            raise bad("mu_init_eq", self.mu_init_eq, "None or > 0")
+
+    @property
+    def static(self) -> SolverStatic:
+        """The compile-time part."""
+        return SolverStatic(self.outer_iterations, self.inner_iterations, self.line_search_steps, self.dtype,
+                            self.block_size, self.linear_solver, self.hessian, self.scan_unroll)
+
+    @property
+    def penalty_cap(self) -> float:
+        """``mu_max`` or its dtype default."""
+        if self.mu_max is not None:
+            return float(self.mu_max)
+        return 1e8 if self.dtype == "float64" else 1e6
+
+
+    def params(self) -> SolverParams:
+        """The traced part, as Python floats (converted to the solve's dtype inside ``jit``)."""
+        return SolverParams(float(self.tol), float(self.violation_target), float(self.mu_init),
+                            float(self.mu_init if self.mu_init_eq is None else self.mu_init_eq),
+                            float(self.mu_increase), self.penalty_cap, float(self.damping_init),
+                            float(self.inner_rtol), float(self.cost_rtol))
