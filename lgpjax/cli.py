@@ -6,12 +6,22 @@ dispatches. Argument parsing imports nothing heavy, so ``lgpjax --help`` is fast
 JAX is imported by the handlers that need it.
 
 Any :class:`lgpjax.errors.LgpjaxError` becomes one line on stderr and exit code 2.
+Anything else that escapes a handler is a bug, not bad input: it is reported on one line
+as an internal error with exit code 1 (``LGPJAX_TRACEBACK=1`` shows the traceback);
+running out of memory is reported the same way. Ctrl-C (SIGINT) prints ``lgpjax: interrupted`` and exits with 130. When the process is
+the command line itself (``main()`` called without ``argv``: the console script and
+``python -m lgpjax``), it then ends with :func:`os._exit` instead of a normal
+interpreter shutdown: XLA's worker threads may still be inside an interrupted
+computation, and finalising the interpreter under them crashes (SIGSEGV, exit 139).
+Everything that matters is done by then: output files are written atomically and the
+temporary ones are removed while the interrupt unwinds; stdout and stderr are flushed.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -24,6 +34,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "lgpjax.nlp.cli",
     "lgpjax.data.cli",
     "lgpjax.lgp.cli",
+    "lgpjax.eval.cli",
+    "predict.cli",
 )
 
 
@@ -67,7 +79,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     except KeyboardInterrupt:
         print("lgpjax: interrupted", file=sys.stderr)
+        if argv is None:  # the process's own command line: skip the interpreter shutdown
+            _hard_exit(130)
         return 130
+    except MemoryError:
+        print(f"lgpjax {args.command}: error: out of memory (the input asks for more than this machine has)",
+              file=sys.stderr)
+        return 1
+    except Exception as error:  # a bug: one line, the traceback on request
+        if os.environ.get("LGPJAX_TRACEBACK"):
+            raise
+        message = " ".join(str(error).split())[:500]
+        print(f"lgpjax {args.command}: internal error: {type(error).__name__}: {message} "
+              "(a bug; LGPJAX_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return 1
+
+
+def _hard_exit(code: int) -> None:
+    """Flush stdout / stderr and end the process at once (no finalisation, see the module docstring)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -27,6 +27,15 @@ def configs_dir() -> Path:
 
 
 def cache_dir() -> Path:
-    """Return the cache directory for generated data (``LGPJAX_CACHE``, else ``~/.cache/lgpjax``)."""
-    default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lgpjax"
-    return Path(os.environ.get("LGPJAX_CACHE", default))
+    """Return the cache directory for generated data.
+
+    ``LGPJAX_CACHE`` if set and not empty, else ``$XDG_CACHE_HOME/lgpjax``, else
+    ``~/.cache/lgpjax``. Nothing is created or checked here; the data layer checks the
+    location before it writes (``lgpjax.data.cache``).
+    """
+    explicit = os.environ.get("LGPJAX_CACHE")
+    if explicit:
+        return Path(explicit).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg) if xdg else Path.home() / ".cache"
+    return base / "lgpjax"

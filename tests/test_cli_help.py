@@ -53,3 +53,33 @@ def test_console_script_reports_errors_in_one_line(tmp_path):
     assert "Traceback" not in result.stderr
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "broken.pddl" in lines[0]
+
+
+def test_a_bug_in_a_handler_is_one_line_with_exit_1(monkeypatch, capsys):
+    import lgpjax.symbolic.cli as symbolic_cli
+
+    def broken(args):
+        raise RuntimeError("something\nwent wrong")
+
+    monkeypatch.setattr(symbolic_cli, "run", broken)
+    monkeypatch.delenv("LGPJAX_TRACEBACK", raising=False)
+    assert main(["skeletons", "d.pddl", "p.pddl"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "internal error: RuntimeError: something went wrong" in err
+    assert "LGPJAX_TRACEBACK=1" in err
+    monkeypatch.setenv("LGPJAX_TRACEBACK", "1")
+    with pytest.raises(RuntimeError):
+        main(["skeletons", "d.pddl", "p.pddl"])
+
+
+def test_ctrl_c_in_process_returns_130_without_exiting(monkeypatch, capsys):
+    """Called with argv (a library or test caller) the dispatcher returns 130; only the console
+    script itself ends the process with os._exit."""
+    import lgpjax.symbolic.cli as symbolic_cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(symbolic_cli, "run", interrupted)
+    assert main(["skeletons", "d.pddl", "p.pddl"]) == 130
+    assert capsys.readouterr().err.strip() == "lgpjax: interrupted"

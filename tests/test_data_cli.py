@@ -126,10 +126,15 @@ def test_default_dataset_is_generated_once_into_the_cache(tmp_path, monkeypatch)
     monkeypatch.setattr(generator, "generate_dataset", fake_generate)
     monkeypatch.setenv("LGPJAX_CACHE", str(tmp_path / "c"))
     monkeypatch.delenv(cache.DATA_DIR_ENV, raising=False)
+    # a complete dataset of an older generator under the old name is never reused
+    stale = tmp_path / "c" / "mogaze_synth_seed3"
+    stale.mkdir(parents=True)
+    (stale / generator.MANIFEST_FILE).write_text(json.dumps({"complete": True, "seed": 3, "version": 1}))
     first = cache.resolve_data_dir(None, seed=3, progress=False)
     second = cache.resolve_data_dir(None, seed=3, progress=False)
-    assert first == second == tmp_path / "c" / "mogaze_synth_seed3" and calls == [3]
-    (tmp_path / "c" / "mogaze_synth_seed4").mkdir()
-    (tmp_path / "c" / "mogaze_synth_seed4" / "junk").write_text("x")
+    expected = tmp_path / "c" / f"mogaze_synth_v{generator.GENERATOR_VERSION}_seed3"
+    assert first == second == expected != stale and calls == [3]
+    (tmp_path / "c" / f"mogaze_synth_v{generator.GENERATOR_VERSION}_seed4").mkdir()
+    (tmp_path / "c" / f"mogaze_synth_v{generator.GENERATOR_VERSION}_seed4" / "junk").write_text("x")
     with pytest.raises(DataError, match="not a complete generated dataset"):
         cache.resolve_data_dir(None, seed=4, progress=False)

@@ -1,7 +1,7 @@
 """The generated dataset against the MoGaze format rules and plausibility bounds.
 
-One recording (p6_1: the shortest of the default schedule, with a double ``null`` as in the
-real p6_1) is generated once per module and read back through the loader; the full default
+One recording (p6_1: among the shortest of the default schedule, 15 minutes, with a double
+``null`` as in the real p6_1) is generated once per module and read back through the loader; the full default
 dataset (63 segments) is the slow test.
 """
 
@@ -155,15 +155,61 @@ def test_schedule_is_deterministic_and_independent_of_the_subset():
     assert sum(d.n_selected for d in a.values()) == 63
     assert a["p3_1"].gaze is False and a["p1_1"].gaze is True
     assert plan_dataset(1)["p1_1"] != a["p1_1"]
-    for d in a.values():  # plates start on the big shelf; objects start on the two shelves
+    for d in a.values():  # every object starts on one of the two shelves
         for obj, xyz in d.plan.initial_objects.items():
-            shelf = "big_shelf" if obj.startswith("plate") else None
             near = {
                 name: np.linalg.norm(np.asarray(xyz[:2]) - np.asarray(d.plan.furniture[spec.body][:2]))
                 for name, spec in LOCATION_SPECS.items() if name != "table"
             }
             inside = [n for n, dist in near.items() if dist <= LOCATION_SPECS[n].area_radius]
-            assert inside and (shelf is None or shelf in inside), (obj, near)
+            assert inside, (obj, near)
+
+
+def test_selected_count_is_an_outcome_of_the_seed_not_a_constant():
+    """63 with seed 0 (MoGaze's count) because of the draws, not because the schedule aims at it."""
+    counts = [sum(d.n_selected for d in plan_dataset(seed).values()) for seed in range(1, 9)]
+    assert len(set(counts)) > 2 and all(50 <= c <= 75 for c in counts), counts
+    # stretches of set_table_2 / set_table_3 exist that the rule rejects (too many carries)
+    tasks = [t for d in plan_dataset(0).values() for t in d.plan.tasks]
+    rejected = [t for t in tasks if t.task in ("set_table_2", "set_table_3") and not 4 <= len(t.carries) <= 7]
+    assert rejected
+
+
+def test_schedule_sizes_and_variety_like_mogaze():
+    designs = plan_dataset(0)
+    tasks = [t for d in designs.values() for t in d.plan.tasks]
+    n_carries = sum(len(t.carries) for t in tasks)
+    assert 1550 <= n_carries <= 1700  # MoGaze: 1627 pick-and-place actions
+    assert len({d.plan.participant for d in designs.values()}) == 7
+    # segments differ: where their objects start, and how many start on each shelf
+    selected = [t for t in tasks if t.task in ("set_table_2", "set_table_3") and 4 <= len(t.carries) <= 7]
+    starts = [tuple(sorted((c.obj, c.source) for c in t.carries if c.source != "table")) for t in selected]
+    assert len(set(starts)) >= 60
+    per_shelf = {(sum(src == "big_shelf" for _, src in st), sum(src == "small_shelf" for _, src in st)) for st in starts}
+    assert len(per_shelf) >= 10
+    plates_small = sum(1 for t in tasks for c in t.carries if c.obj.startswith("plate") and c.source == "small_shelf")
+    assert plates_small > 0  # plates are not tied to the big shelf
+    adjust = [c for t in tasks for c in t.carries if c.source == c.target == "table"]
+    assert adjust and all(c.obj.startswith("cup") for c in adjust)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_human_start_never_overlaps_the_robot_start_disc(seed):
+    from lgpjax.data.generator import START_CLEARANCE
+    from lgpjax.scene import HUMAN_RADIUS, ROBOT_RADIUS, ROBOT_START
+
+    for d in plan_dataset(seed).values():
+        gap = np.linalg.norm(np.asarray(d.plan.start_xy) - np.asarray(ROBOT_START))
+        assert gap >= ROBOT_RADIUS + HUMAN_RADIUS + START_CLEARANCE
+
+
+def test_every_stretch_of_the_generated_recording_starts_clear_of_the_robot(generated):
+    from lgpjax.scene import HUMAN_RADIUS, ROBOT_RADIUS, ROBOT_START
+
+    _, _, _, rec = generated
+    xy = pelvis_xy(rec)
+    gaps = [np.linalg.norm(xy[s.start] - np.asarray(ROBOT_START)) for s in task_stretches(rec)]
+    assert min(gaps) >= ROBOT_RADIUS + HUMAN_RADIUS
 
 
 def test_synthesis_is_deterministic_for_a_plan():
@@ -190,6 +236,7 @@ def test_full_default_dataset_has_63_segments(tmp_path):
     out = tmp_path / "full"
     summary = generate_dataset(out, seed=0, workers=2)
     assert summary.n_selected == 63
+    assert 170 <= summary.minutes <= 195  # MoGaze: about 180 minutes
     found = find_dataset_segments(load_dataset(out, keep=False))
     assert len(found) == 63
     assert all(4 <= s.n_carries <= 7 and s.task in ("set_table_2", "set_table_3") for s in found)

@@ -271,9 +271,107 @@ def test_bad_description_and_fixed_offsets(written):
     _expect(directory, "p1_1_human_data.hdf5", "tailRotZ")
     write_recording(directory, "p1_1", arrays, offsets())
     with h5py.File(directory / "p1_1_human_data.hdf5", "a") as h5:
-        h5["data"].attrs["keys_fixed"] = list(h5["data"].attrs["keys_fixed"])[:-1]
         h5["data"].attrs["values_fixed"] = list(h5["data"].attrs["values_fixed"])[:-1]
-    _expect(directory, "keys_fixed", "rToeTransZ")
+    _expect(directory, "keys_fixed", "37 names", "36 values")
+    with h5py.File(directory / "p1_1_human_data.hdf5", "a") as h5:
+        del h5["data"].attrs["values_fixed"]
+    _expect(directory, "'keys_fixed' without 'values_fixed'")
+    write_recording(directory, "p1_1", arrays, offsets())
+    with h5py.File(directory / "p1_1_human_data.hdf5", "a") as h5:
+        values = np.array(h5["data"].attrs["values_fixed"])
+        values[3] = np.nan
+        h5["data"].attrs["values_fixed"] = values
+    _expect(directory, "values_fixed", "not finite", fmt.FIXED_KEYS[3])
+
+
+def test_keys_fixed_may_name_any_subset_of_the_prismatic_joints(written):
+    """As humoro reads them: dict(zip(keys, values)); unknown names ignored, missing ones from the template."""
+    from lgpjax.data.human_model import TEMPLATE_OFFSETS
+
+    directory, _ = written
+    given = {"pelvisTransZ": 0.074, "lKneeTransZ": -0.383, "rKneeTransZ": -0.381, "headTransY": -0.018}
+    ignored = {"pelvisTransX": 3.5e-11, "tailTransZ": 1.0}  # real files list non-prismatic axes too
+    keys = list(given) + list(ignored) + ["lKneeTransZ"]  # a repeated name: the last value wins
+    values = list(given.values()) + list(ignored.values()) + [-0.39]
+    with h5py.File(directory / "p1_1_human_data.hdf5", "a") as h5:
+        h5["data"].attrs["keys_fixed"] = np.array([k.encode() for k in keys])
+        h5["data"].attrs["values_fixed"] = np.array(values)
+    rec = load_recording(directory, "p1_1")
+    assert set(rec.fixed_offsets) == set(fmt.FIXED_KEYS)
+    expected = {**TEMPLATE_OFFSETS, **given, "lKneeTransZ": -0.39}
+    assert rec.fixed_offsets == pytest.approx(expected)
+    assert rec.extra["ignored_fixed_keys"] == sorted(ignored)
+    assert set(rec.extra["template_fixed_keys"]) == set(fmt.FIXED_KEYS) - set(given)
+    # the template is a plausible body (the mean body of 1.75 m), not zeros
+    assert TEMPLATE_OFFSETS["rKneeTransZ"] == pytest.approx(-0.225 * 1.75)
+    assert 0.84 < -(TEMPLATE_OFFSETS["rKneeTransZ"] + TEMPLATE_OFFSETS["rAnkleTransZ"]
+                    + TEMPLATE_OFFSETS["rToeTransZ"]) < 0.88
+    # no keys_fixed / values_fixed at all: humoro uses {}, every joint takes the template value
+    with h5py.File(directory / "p1_1_human_data.hdf5", "a") as h5:
+        del h5["data"].attrs["keys_fixed"]
+        del h5["data"].attrs["values_fixed"]
+    rec = load_recording(directory, "p1_1")
+    assert rec.fixed_offsets == pytest.approx(TEMPLATE_OFFSETS)
+    assert len(rec.extra["template_fixed_keys"]) == len(fmt.FIXED_KEYS)
+
+
+def test_damaged_headers_never_escape_as_h5py_errors(written):
+    """Seeded byte flips in the metadata of every file: the loader loads or raises DataError, nothing else."""
+    import random
+
+    directory, _ = written
+    rng = random.Random(0)
+    outcomes = {"ok": 0, "DataError": 0}
+    for kind in ("human_data", "object_data", "segmentations", "gaze_data"):
+        path = directory / f"p1_1_{kind}.hdf5"
+        original = path.read_bytes()
+        for _ in range(40):
+            data = bytearray(original)
+            for _ in range(rng.randint(1, 3)):
+                k = rng.randrange(min(len(data), 4096))
+                data[k] ^= 1 << rng.randrange(8)
+            path.write_bytes(bytes(data))
+            try:
+                load_recording(directory, "p1_1")
+                outcomes["ok"] += 1
+            except DataError as error:
+                outcomes["DataError"] += 1
+                assert f"p1_1_{kind}.hdf5" in str(error) or "p1_1_" in str(error)
+        path.write_bytes(original)
+    assert outcomes["DataError"] > 20  # the flips did damage the files
+
+
+def test_dataset_claiming_huge_sizes_is_refused_before_reading(written):
+    directory, arrays = written
+    with h5py.File(directory / "p1_1_gaze_data.hdf5", "w") as h5:
+        h5.create_dataset("gaze", shape=(10**12, 6), dtype="f8", chunks=(1024, 6))  # 48 TB claimed, nothing stored
+    _expect(directory, "p1_1_gaze_data.hdf5", "claims shape", "damaged header")
+
+
+def test_labels_that_are_not_utf8(written):
+    directory, _ = written
+    rows = np.array([(0, 59, b"nu\xffll"), (60, 119, b"cup_red"), (120, 239, b"null")], dtype=fmt.SEGMENT_DTYPE)
+    with h5py.File(directory / "p1_1_segmentations.hdf5", "w") as h5:
+        h5.create_dataset("segments", data=rows)
+    _expect(directory, "p1_1_segmentations.hdf5", "row 0", "not UTF-8")
+
+
+def test_task_labels_in_the_segmentation_file(written):
+    """A download carrying its own task labels: used when there is no instructions file."""
+    directory, _ = written
+    (directory / "p1_1_instructions.json").unlink()
+    assert load_recording(directory, "p1_1").tasks is None
+    tasks = np.array([(0, 119, b"set_table_1"), (120, 239, b"clear_table_1")], dtype=fmt.SEGMENT_DTYPE)
+    with h5py.File(directory / "p1_1_segmentations.hdf5", "a") as h5:
+        h5.create_dataset("tasks", data=tasks)
+    rec = load_recording(directory, "p1_1")
+    assert rec.tasks == [{"task": "set_table_1", "start": 0, "end": 119},
+                         {"task": "clear_table_1", "start": 120, "end": 239}]
+    assert rec.extra["tasks_source"] == "labels"
+    with h5py.File(directory / "p1_1_segmentations.hdf5", "a") as h5:
+        del h5["tasks"]
+        h5.create_dataset("tasks", data=np.array([(0, 239, b"dance")], dtype=fmt.SEGMENT_DTYPE))
+    _expect(directory, "dataset 'tasks'", "dance", "set_table_1")
 
 
 def test_bad_segmentations(written):

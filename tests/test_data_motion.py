@@ -99,20 +99,20 @@ def test_pause_per_pick_and_place(arrays):
     for s, e, label in arrays.segments:
         if label == fmt.NULL_LABEL:
             continue
-        for frame in (s, e):  # the grasp / release frame lies in a standing pause of 1-2 s
+        for frame in (s, e):  # the grasp / release frame lies in a standing pause of 0.5-1 s
             lo = frame
             while lo > 0 and speed[lo - 1] < 1e-9:
                 lo -= 1
             hi = frame
             while hi < len(speed) and speed[hi] < 1e-9:
                 hi += 1
-            assert 0.9 <= (hi - lo) / FPS, (label, frame, (hi - lo) / FPS)
+            assert 0.45 <= (hi - lo) / FPS, (label, frame, (hi - lo) / FPS)
 
 
 def test_walking_speed_and_base_height_bounds(plan, arrays):
     xy = arrays.human[:, :2]
     speed = np.linalg.norm(np.diff(xy, axis=0), axis=1) * FPS
-    assert speed.max() <= 1.4
+    assert speed.max() <= 1.45 + 1e-6
     acc = np.abs(np.diff(speed)) * FPS
     assert acc.max() < 3.0  # smooth ramps, no jumps
     moving = speed > 0.05
@@ -121,7 +121,7 @@ def test_walking_speed_and_base_height_bounds(plan, arrays):
     long_walks = [(a, b) for a, b in runs if speed[a:b].sum() / FPS > 2.5]
     assert long_walks
     for a, b in long_walks:
-        assert 1.0 <= speed[a:b].max() <= 1.4
+        assert 1.1 <= speed[a:b].max() <= 1.45 + 1e-6
     z = arrays.human[:, 2]
     assert 0.55 <= z.min() and z.max() <= 0.95
     standing = np.concatenate([[False], speed < 1e-9])

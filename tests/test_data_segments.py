@@ -9,8 +9,8 @@ from lgpjax.data import format as fmt
 from lgpjax.data.loader import load_recording
 from lgpjax.data.records import Recording, RecordingArrays
 from lgpjax.data.segments import (
-    TaskSegment, carries, find_dataset_segments, find_segments, infer_stretches, is_selected,
-    prediction_indices, prediction_segments, task_stretches,
+    TaskSegment, carries, find_dataset_segments, find_segments, infer_stretches, infer_stretches_noted,
+    is_selected, prediction_indices, prediction_segments, task_stretches,
 )
 from lgpjax.data.writer import write_recording, write_scene_xml
 from lgpjax.scene import REFERENCE_CENTERS
@@ -132,6 +132,32 @@ def test_inferred_stretches_without_instructions(recording):
     assert [e for _, _, e in inferred] == [carries(recording)[i].end for i in last]
     found = find_segments(recording)
     assert [(s.task, s.n_carries) for s in found] == [("set_table_2", 4), ("set_table_3", 7)]
+
+
+def test_heuristic_reports_what_it_cannot_decide(tmp_path):
+    """The fallback for downloads without task labels: each undecidable case ends up in the notes."""
+    specs = [
+        ("set_table_1", ["plate_red", "cup_red"]),  # two instructions of one direction in a row ...
+        ("set_table_1", ["plate_blue", "cup_blue", "cup_green"]),  # ... merge; 2 plates vs 3 cups
+        ("clear_table_2", ["plate_red", "cup_red", "plate_blue", "cup_blue", "cup_green"]),
+    ]
+    arrays = _build(specs)
+    # the last carry of cup_green ends on the floor, outside every location area
+    last = [seg for seg in arrays.segments if seg[2] == "cup_green"][-1]
+    arrays.objects["cup_green"][last[0] + 5:, :3] = (0.0, 3.0, 0.0)
+    write_scene_xml(tmp_path)
+    (tmp_path / "p5_1_instructions.json").unlink(missing_ok=True)
+    write_recording(tmp_path, "p5_1", arrays, {k: 0.0 for k in fmt.FIXED_KEYS})
+    (tmp_path / "p5_1_instructions.json").unlink()
+    rec = load_recording(tmp_path, "p5_1")
+    assert rec.tasks is None and rec.extra["tasks_source"] is None
+    noted = infer_stretches_noted(rec)
+    assert [t for t, _, _, _ in noted] == ["set_table_3", "clear_table_2"]  # the two set_table_1 merged
+    set_notes, clear_notes = noted[0][3], noted[1][3]
+    assert any("2 plates but 3 cups" in n for n in set_notes)
+    assert any("cup_green" in n and "outside every location area" in n for n in clear_notes)
+    stretches = task_stretches(rec)
+    assert {s.source for s in stretches} == {"heuristic"} and stretches[0].notes == set_notes
 
 
 def test_prediction_list_is_fixed_and_spread():

@@ -125,7 +125,6 @@ def test_syntax_errors():
     _err(PddlSyntaxError, "empty file", "  ; nothing\n")
     _err(PddlSyntaxError, r"expected '\(' starting '\(= \?duration N\)', found '5'", "(define (domain d) (:predicates (p)) (:durative-action a :parameters () :duration 5 :effect (at end (p))))")
     _err(PddlSyntaxError, r"expected '\(= \?duration N\)'", "(define (domain d) (:predicates (p)) (:durative-action a :parameters () :duration (= 5) :effect (at end (p))))")
-    _err(PddlSyntaxError, "only allowed in a :durative-action", "(define (domain d) (:predicates (p)) (:action a :parameters () :effect (at end (p))))")
     _err(PddlSyntaxError, "wildcard", "(define (domain d) (:predicates (p ?x)) (:action a :parameters () :precondition (p ?*) :effect (p ?*)))")
     _err(PddlSyntaxError, "expected a type name after '-'", "(define (domain d) (:types a -))")
     _err(PddlSyntaxError, "positive duration", "(define (domain d) (:predicates (p)) (:durative-action a :parameters () :duration (= ?duration 0) :effect (at end (p))))")
@@ -194,3 +193,72 @@ def test_missing_file_is_a_clear_error(tmp_path):
         load_domain(bad)
     with pytest.raises(SymbolicError, match="no such PDDL file"):
         load_problem(tmp_path / "missing.pddl", parse_domain(MINI))
+
+
+# --- the paper's domain verbatim, declared requirements, nesting ---------------------------
+
+
+def _paper_domain_text() -> str:
+    """The shipped domain with pick's precondition as the paper prints it: ``(at start (agent-free))``."""
+    text = (DOMAINS / "set_table.pddl").read_text()
+    paper = text.replace("(not (human-carry ?x)) (agent-free))", "(not (human-carry ?x)) (at start (agent-free)))")
+    assert paper != text
+    return paper
+
+
+def test_paper_domain_parses_verbatim_with_one_warning():
+    from lgpjax.symbolic.pddl import PddlWarning
+
+    with pytest.warns(PddlWarning) as record:
+        paper = parse_domain(_paper_domain_text(), "paper.pddl")
+    assert len(record) == 1 and len(paper.warnings) == 1
+    line = paper.warnings[0]
+    assert "\n" not in line and line.startswith("paper.pddl:") and "'(at start ...)'" in line and "'pick'" in line
+    shipped = load_domain(DOMAINS / "set_table.pddl")
+    assert shipped.warnings == ()
+    # flattened: the same action schemas as the shipped domain
+    for a, b in zip(paper.actions, shipped.actions):
+        assert (a.name, set(a.pre_pos), set(a.pre_neg), set(a.add), set(a.delete)) == \
+            (b.name, set(b.pre_pos), set(b.pre_neg), set(b.add), set(b.delete))
+
+
+def test_timed_literals_in_a_plain_action_warn_once_per_specifier():
+    from lgpjax.symbolic.pddl import PddlWarning
+
+    text = ("(define (domain d) (:predicates (p) (q)) (:action a :parameters () "
+            ":precondition (and (at start (p)) (at start (q)) (over all (q))) :effect (and (at end (p)) (at end (not (q))))))")
+    with pytest.warns(PddlWarning):
+        d = parse_domain(text, "x.pddl")
+    assert len(d.warnings) == 3  # precondition/at start, precondition/over all, effect/at end
+    (a,) = d.actions
+    assert set(a.pre_pos) == {Atom("p", ()), Atom("q", ())} and set(a.add) == {Atom("p", ())}
+    assert set(a.delete) == {Atom("q", ())}
+
+
+@pytest.mark.parametrize("flag", [":adl", ":conditional-effects", ":equality", ":fluents", ":disjunctive-preconditions",
+                                  ":universal-preconditions", ":numeric-fluents", ":derived-predicates"])
+def test_declared_requirements_that_are_not_implemented_are_refused(flag):
+    err = _err(UnsupportedPddlError, f"requirement {flag} is not implemented",
+               f"(define (domain d) (:requirements :strips {flag}) (:predicates (p)))", line=1, column=43)
+    assert ":negative-preconditions" in str(err)  # the message lists what is supported
+    _err(UnsupportedPddlError, f"requirement {flag}", MINI,
+         problem=f"(define (problem p) (:domain mini) (:requirements {flag}) (:init) (:goal (free)))")
+
+
+def test_supported_requirements_parse():
+    d = parse_domain("(define (domain d) (:requirements :strips :typing :negative-preconditions :durative-actions) (:predicates (p)))")
+    assert d.requirements == ("strips", "typing", "negative-preconditions", "durative-actions")
+
+
+def test_deep_nesting_fails_fast_at_the_first_level_too_deep():
+    import time
+
+    from lgpjax.symbolic.sexpr import MAX_DEPTH
+
+    text = "(" * 200_000 + ")" * 200_000
+    t0 = time.perf_counter()
+    err = _err(PddlSyntaxError, f"nested deeper than {MAX_DEPTH} levels", text, line=1, column=MAX_DEPTH + 1)
+    assert time.perf_counter() - t0 < 1.0, err
+    # the limit is far above real nesting: the shipped domains nest well below it
+    ok = "(define (domain d) (:predicates (p)) (:action a :parameters () :precondition " + "(and " * 40 + "(p)" + ")" * 40 + "))"
+    assert parse_domain(ok).actions[0].pre_pos == (Atom("p", ()),)

@@ -5,8 +5,13 @@ Resolution order of :func:`resolve_data_dir`:
 1. an explicit directory (``--data-dir DIR`` or the positional ``DIR`` of the CLI): used as
    is, real MoGaze or generated; it must exist;
 2. the environment variable ``LGPJAX_DATA_DIR``: same;
-3. the default synthetic dataset ``lgpjax.paths.cache_dir() / "mogaze_synth_seed<seed>"``,
-   generated on first use.
+3. the default synthetic dataset ``lgpjax.paths.cache_dir() / "mogaze_synth_v<V>_seed<seed>"``,
+   generated on first use; ``V`` is ``lgpjax.data.generator.GENERATOR_VERSION``, so a
+   dataset written by an older generator is never reused (it stays where it is; remove it
+   to free the space).
+
+An unusable cache location (``LGPJAX_CACHE`` pointing at a file, a read-only directory,
+``/proc``) is a :class:`DataError` naming the path and what to do, raised before any work.
 
 Generation is atomic: the files are written into a hidden temporary sibling directory that
 is renamed into place only once complete (with its manifest), so an interrupted run never
@@ -28,32 +33,65 @@ DEFAULT_SEED = 0
 
 
 def default_dataset_dir(seed: int = DEFAULT_SEED) -> Path:
-    """``cache_dir() / "mogaze_synth_seed<seed>"`` (not created)."""
+    """``cache_dir() / "mogaze_synth_v<GENERATOR_VERSION>_seed<seed>"`` (not created)."""
+    from lgpjax.data.generator import GENERATOR_VERSION
+    from lgpjax.fileio import check_seed
     from lgpjax.paths import cache_dir
 
-    return cache_dir() / f"mogaze_synth_seed{seed}"
+    seed = check_seed(seed)
+    return cache_dir() / f"mogaze_synth_v{GENERATOR_VERSION}_seed{seed}"
+
+
+def _check_cache_location(path: Path) -> None:
+    """Refuse, before generating, a cache location that cannot hold the dataset."""
+    from lgpjax.fileio import OutputPathError, check_output_path
+
+    try:
+        check_output_path(path, kind="dir", flag="")
+    except OutputPathError as error:
+        raise DataError(
+            f"cache location unusable: {error} (set LGPJAX_CACHE to a writable directory, or give a "
+            "dataset directory)"
+        ) from None
 
 
 def generate_atomically(target: str | Path, seed: int = DEFAULT_SEED, *, recordings=None,
                         progress: bool = False, workers: int = 1, replace: bool = False):
     """Generate a dataset into ``target`` through a temporary sibling renamed at the end.
 
+    ``target`` must not exist, be an empty directory, or (with ``replace``) be a dataset this
+    generator completed (it has the manifest): ``replace`` never deletes anything else, such
+    as a real MoGaze download. The finished directory gets the mode of a new directory
+    (``0o777 & ~umask``).
+
     Returns the :class:`~lgpjax.data.generator.DatasetSummary` (its ``directory`` is ``target``),
     or None when another process completed ``target`` first.
     """
     from lgpjax.data.generator import generate_dataset
+    from lgpjax.fileio import check_output_path, check_seed, default_dir_mode
 
+    seed = check_seed(seed)
     target = Path(target)
-    if target.exists() and not replace:
+    check_output_path(target, kind="dir")
+    if target.exists():
         if target.is_dir() and not any(target.iterdir()):
             target.rmdir()
-        else:
-            raise DataError(f"{target}: exists and is not empty (pass --force to replace it)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+        elif not replace:
+            raise DataError(f"{target}: exists and is not empty (pass --force to replace a generated dataset)")
+        elif not _is_complete(target):
+            raise DataError(
+                f"{target}: exists and is not a dataset this generator wrote (no complete lgpjax_dataset.json); "
+                "--force replaces only generated datasets, so remove or rename it yourself"
+            )
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+    except OSError as error:
+        raise DataError(f"{target}: cannot create the dataset directory ({error.strerror or error})") from None
     try:
         summary = generate_dataset(tmp / "data", seed=seed, recordings=recordings,
                                    progress=progress, workers=workers)
+        os.chmod(tmp / "data", default_dir_mode())
         if replace and target.exists():
             old = target.with_name(f".{target.name}.old-{os.getpid()}")
             target.rename(old)
@@ -81,12 +119,17 @@ def ensure_default_dataset(seed: int = DEFAULT_SEED, *, progress: bool = True, w
     from lgpjax.data.generator import default_workers
 
     path = default_dataset_dir(seed)
-    if _is_complete(path):
-        return path
-    if path.exists() and any(path.iterdir()):
-        raise DataError(
-            f"{path}: exists but is not a complete generated dataset (no manifest); remove it to regenerate"
-        )
+    try:
+        if _is_complete(path):
+            return path
+        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+            raise DataError(
+                f"{path}: exists but is not a complete generated dataset (no manifest); remove it to regenerate"
+            )
+    except OSError as error:
+        raise DataError(f"cache location unusable: {path} ({error.strerror or error}); set LGPJAX_CACHE "
+                        "to a writable directory, or give a dataset directory") from None
+    _check_cache_location(path)
     generate_atomically(path, seed, progress=progress, workers=default_workers() if workers is None else workers)
     return path
 
@@ -102,6 +145,8 @@ def resolve_data_dir(directory: str | Path | None = None, *, seed: int = DEFAULT
     else:
         return ensure_default_dataset(seed, progress=progress)
     if not path.is_dir():
+        if path.exists():
+            raise DataError(f"{path}: is a file, expected a MoGaze directory ({source})")
         raise DataError(
             f"{path}: MoGaze directory not found ({source}); generate one with `lgpjax data generate --out {path}`"
         )

@@ -23,9 +23,11 @@ def _add_dir(parser: argparse.ArgumentParser) -> None:
 def _data_dir(args) -> "Path":  # noqa: F821
     from lgpjax.data.cache import resolve_data_dir
     from lgpjax.errors import ConfigError
+    from lgpjax.fileio import check_seed
 
     if args.directory and args.data_dir and args.directory != args.data_dir:
         raise ConfigError(f"two data directories given: {args.directory} and --data-dir {args.data_dir}")
+    check_seed(args.seed)
     return resolve_data_dir(args.directory or args.data_dir, seed=args.seed)
 
 
@@ -46,10 +48,11 @@ def register(subparsers) -> None:
         "are written into a temporary directory renamed to --out when complete.",
     )
     gen.add_argument("--out", required=True, metavar="DIR", help="output directory (new or empty)")
-    gen.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    gen.add_argument("--seed", type=int, default=0, help="dataset seed, 0..2^63-1 (default 0)")
     gen.add_argument("--recordings", metavar="p1_1,...", help="comma-separated subset of recordings (default all 11)")
     gen.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count, at most 4)")
-    gen.add_argument("--force", action="store_true", help="replace --out if it exists")
+    gen.add_argument("--force", action="store_true",
+                     help="replace --out if it is a dataset this generator wrote (never any other directory)")
     gen.add_argument("--json", action="store_true", help="print the summary as JSON")
     gen.set_defaults(func=_generate)
 
@@ -83,7 +86,8 @@ def register(subparsers) -> None:
     plot.add_argument("--recording", required=True, help="recording name, e.g. p1_1")
     plot.add_argument("--segment", type=int, default=None,
                       help="index of the recording's selected segment (as listed by `data segments`)")
-    plot.add_argument("--out", required=True, help="output image (.png)")
+    plot.add_argument("--out", required=True,
+                      help="output image (.png; written atomically, never onto a file of the dataset)")
     plot.set_defaults(func=_plot)
 
 
@@ -92,7 +96,10 @@ def _generate(args) -> int:
     from lgpjax.data.cache import generate_atomically
     from lgpjax.data.generator import default_workers
     from lgpjax.errors import ConfigError
+    from lgpjax.fileio import check_output_path, check_seed
 
+    check_seed(args.seed)
+    check_output_path(args.out, kind="dir")
     recordings = None
     if args.recordings:
         recordings = [r.strip() for r in args.recordings.split(",") if r.strip()]
@@ -142,10 +149,17 @@ def _segments(args) -> int:
         i = index.get((s.recording, s.start), "-")
         print(f"{k:>3} {s.recording:<6} {i:>2} {s.start:>7} {s.end:>7} {s.duration_s:>6.1f}  "
               f"{s.task:<13} {s.n_carries}  {' '.join(s.objects)}")
+        for note in s.notes:
+            print(f"      ({s.source}: {note})")
+    heuristic = sorted({s.recording for s in segments if s.source == "heuristic"})
+    if heuristic:
+        print(f"stretches of {', '.join(heuristic)} inferred from object moves (no task labels in the files); "
+              "see lgpjax.data.segments.infer_stretches_noted for what that cannot decide")
     return 0
 
 
 def _inspect(args) -> int:
+    from lgpjax.data import format as fmt
     from lgpjax.data.loader import load_dataset
     from lgpjax.data.segments import carries, find_segments
 
@@ -160,7 +174,9 @@ def _inspect(args) -> int:
             "human_columns": len(rec.human_columns), "bodies": sorted(rec.objects),
             "segmentation_rows": int(len(rec.segments)), "n_carries": len(carried),
             "n_segments": len(find_segments(rec)), "gaze": rec.gaze is not None,
-            "instructions": rec.tasks is not None, "carried": carried,
+            "instructions": rec.tasks is not None, "tasks_source": rec.extra.get("tasks_source") or "heuristic",
+            "fixed_offsets_from_template": rec.extra.get("template_fixed_keys", []),
+            "fixed_offsets_ignored": rec.extra.get("ignored_fixed_keys", []), "carried": carried,
         })
     if args.json:
         print(json.dumps({"directory": str(directory), "recordings": rows}, indent=1))
@@ -170,7 +186,12 @@ def _inspect(args) -> int:
         print(f"{r['name']}: {r['frames']} frames ({r['minutes']:.1f} min), {r['human_columns']} human columns, "
               f"{len(r['bodies'])} bodies, {r['segmentation_rows']} segmentation rows, {r['n_carries']} carries, "
               f"{r['n_segments']} selected segments, gaze {'yes' if r['gaze'] else 'no'}, "
-              f"instructions {'yes' if r['instructions'] else 'no'}")
+              f"tasks from {r['tasks_source']}")
+        if r["fixed_offsets_from_template"] or r["fixed_offsets_ignored"]:
+            n_keys = len(fmt.FIXED_KEYS)
+            print(f"  keys_fixed: {n_keys - len(r['fixed_offsets_from_template'])} of {n_keys} joints from the file, "
+                  f"{len(r['fixed_offsets_from_template'])} from the template body, "
+                  f"{len(r['fixed_offsets_ignored'])} names ignored")
         print(f"  bodies: {' '.join(r['bodies'])}")
         print(f"  carried: {' '.join(r['carried'])}")
     return 0
@@ -180,11 +201,14 @@ def _plot(args) -> int:
     from pathlib import Path
 
     from lgpjax.data.errors import DataError
-    from lgpjax.data.loader import load_recording, list_recordings
+    from lgpjax.data.loader import dataset_files, list_recordings, load_recording
     from lgpjax.data.plot import plot_recording
     from lgpjax.data.segments import find_segments
+    from lgpjax.fileio import check_output_path
 
+    check_output_path(args.out)  # before the default dataset may be generated
     directory = _data_dir(args)
+    check_output_path(args.out, inputs=dataset_files(directory))
     if args.recording not in list_recordings(directory):
         raise DataError(f"{directory}: no recording {args.recording!r} (have {', '.join(list_recordings(directory))})")
     rec = load_recording(directory, args.recording)

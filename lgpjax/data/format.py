@@ -40,6 +40,7 @@ SEGMENT_SUFFIX = "_segmentations.hdf5"
 GAZE_SUFFIX = "_gaze_data.hdf5"
 INSTRUCTIONS_SUFFIX = "_instructions.json"
 SCENE_FILE = "scene.xml"
+MANIFEST_FILE = "lgpjax_dataset.json"  # written last by this project's generator: "the dataset is complete"
 
 HUMAN_DATASET = "data"
 OBJECT_GROUP = "bodies"
@@ -110,5 +111,7 @@ SEGMENT_DTYPE = np.dtype([("start", "<i8"), ("end", "<i8"), ("label", "S32")])
 
 # Task names used in instructions files and segment listings.
 TASKS: tuple[str, ...] = (
-    "set_table_1", "set_table_2", "set_table_3", "clear_table_1", "clear_table_2", "clear_table_3",
+    "set_table_1", "set_table_2", "set_table_3", "set_table_4",
+    "clear_table_1", "clear_table_2", "clear_table_3", "clear_table_4",
 )
+MAX_PERSONS = 4  # the table has four seats

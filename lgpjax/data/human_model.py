@@ -69,19 +69,22 @@ def standing_base_height(offsets: dict[str, float]) -> float:
     )
 
 
-def make_body(rng: np.random.Generator, height: float) -> BodyParams:
+def make_body(rng: np.random.Generator | None, height: float) -> BodyParams:
     """Segment offsets of a person of standing ``height`` (m), anthropometric fractions of height.
 
     Segment lengths are fractions of ``height`` (Drillis-Contini style tables),
     each scaled by a personal factor ``1 + 0.025 N(0, 1)`` (clipped to +-6 %),
-    equal left and right. The standing base (hip) height is about ``0.49 height``
-    (0.80-0.90 m for 1.65-1.85 m). Every ``FIXED_KEYS`` entry is present.
+    equal left and right; ``rng=None`` gives the mean body (every factor 1). The
+    standing base (hip) height is about ``0.49 height`` (0.80-0.90 m for 1.65-1.85 m).
+    Every ``FIXED_KEYS`` entry is present.
     """
-    if not (1.2 <= height <= 2.2) or not math.isfinite(height):
+    if not math.isfinite(height) or not (1.2 <= height <= 2.2):
         raise DataError(f"body height {height!r} m is outside the plausible range [1.2, 2.2]")
     h = float(height)
 
     def f(frac: float) -> float:
+        if rng is None:
+            return frac * h
         return frac * h * float(np.clip(1.0 + 0.025 * rng.standard_normal(), 0.94, 1.06))
 
     thigh, shank, ankle_h = f(0.225), f(0.228), 0.0
@@ -113,6 +116,14 @@ def make_body(rng: np.random.Generator, height: float) -> BodyParams:
         values[f"r{key}"] = values[f"l{key}"]
     offsets = {k: float(values.get(k, 0.0)) for k in FIXED_KEYS}
     return BodyParams(height=h, offsets=offsets)
+
+
+TEMPLATE_HEIGHT = 1.75
+"""Height (m) of the template body."""
+TEMPLATE_OFFSETS: dict[str, float] = dict(make_body(None, TEMPLATE_HEIGHT).offsets)
+"""The model's template value of every prismatic joint (``FIXED_KEYS``): the mean body of
+:data:`TEMPLATE_HEIGHT`. A MoGaze file whose ``keys_fixed`` lacks a joint keeps this value
+for it (humoro's URDF would leave the joint at 0, which collapses the segment)."""
 
 
 def _rot_x(a: np.ndarray) -> np.ndarray:

@@ -19,8 +19,23 @@ The format (DESIGN.md section 7, checked against the public ``humoro`` reader):
   ``T'`` may differ from ``T`` by a frame in real files (p1_1: 53900 gaze rows, 53899 frames).
 * ``pN_M_instructions.json`` (optional, this project's addition, see
   :func:`read_instructions`): the task of each stretch.
+* task labels in the segmentation file (optional): a dataset ``tasks`` next to
+  ``segments``, same dtype and end-inclusive rows, labels from ``format.TASKS``
+  (:func:`read_task_labels`); used when there is no instructions file.
 
-Every problem raises :class:`lgpjax.data.errors.DataError` naming the file and dataset.
+``keys_fixed`` / ``values_fixed`` are read as humoro reads them (``dict(zip(keys,
+values))``): any subset of the human model's prismatic joints (``format.FIXED_KEYS``) may
+be present, names outside it are ignored (the real files also list the 23 translations
+that the URDF does not have, e.g. ``pelvisTransX``), and a missing joint keeps the
+template body's value (``lgpjax.data.human_model.TEMPLATE_OFFSETS``). The attributes may
+be absent altogether (humoro then uses ``{}``). ``Recording.extra`` records which keys were
+ignored and which came from the template.
+
+Every problem raises :class:`lgpjax.data.errors.DataError` naming the file and dataset,
+including corrupt HDF5 metadata (h5py raises ``KeyError``, ``RuntimeError``, ``OSError``,
+``ValueError`` or ``UnicodeDecodeError`` for damaged headers; each is reported as
+"corrupt or unreadable HDF5" with the file and dataset) and sizes that cannot be right
+(a dataset claiming more than :data:`MAX_FRAMES` rows is refused before it is read).
 Arrays are returned as float64 (the real files' dtype; float32 input is widened).
 """
 
@@ -30,6 +45,7 @@ import json
 import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,6 +58,17 @@ from lgpjax.data.records import Recording
 _RECORDING_NAME = re.compile(r"^p(\d+)_(\d+)$")
 INSTRUCTIONS_FORMAT = "lgpjax-mogaze-instructions"
 INSTRUCTIONS_VERSION = 1
+TASK_LABELS_DATASET = "tasks"
+MAX_FRAMES = 10_000_000
+"""Most rows a recording's dataset may claim (about 23 hours at 120 Hz; real recordings have
+at most about 54,000). A damaged header can claim billions of rows; the claim is checked
+before anything is read, so it fails here instead of in an allocation."""
+MAX_COLUMNS = 1024
+"""Most columns of a gaze dataset (real files have 6)."""
+
+# What h5py raises for damaged metadata (headers, B-trees, heaps, attribute messages).
+_H5_FAILURES = (KeyError, RuntimeError, OSError, ValueError, TypeError, UnicodeDecodeError,
+                IndexError, OverflowError, SystemError, MemoryError)
 
 
 @dataclass(frozen=True)
@@ -69,6 +96,24 @@ def _decode(value) -> str:
     return str(value)
 
 
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split())
+    return text[:200] + (" ..." if len(text) > 200 else "")
+
+
+@contextmanager
+def _h5_guard(path: Path, dataset: str | None = None):
+    """Turn what h5py raises on damaged metadata into a :class:`DataError` naming the file and dataset."""
+    try:
+        yield
+    except DataError:
+        raise
+    except _H5_FAILURES as error:
+        raise data_error(
+            path, f"corrupt or unreadable HDF5 ({type(error).__name__}: {_one_line(error)})", dataset
+        ) from None
+
+
 def _open_h5(path: Path):
     """Open ``path`` read-only with h5py; missing or corrupt files raise :class:`DataError`."""
     import h5py
@@ -77,8 +122,8 @@ def _open_h5(path: Path):
         raise data_error(path, "file not found")
     try:
         return h5py.File(path, "r")
-    except OSError as error:
-        raise data_error(path, f"not a readable HDF5 file ({error})") from None
+    except _H5_FAILURES as error:
+        raise data_error(path, f"not a readable HDF5 file ({_one_line(error)})") from None
 
 
 def _dataset(h5, path: Path, name: str):
@@ -92,11 +137,24 @@ def _dataset(h5, path: Path, name: str):
     return node
 
 
-def _float_array(node, path: Path, name: str, ndim: int = 2) -> np.ndarray:
+def _float_array(node, path: Path, name: str, ndim: int = 2, max_rows: int = MAX_FRAMES,
+                 max_columns: int | None = None) -> np.ndarray:
+    """The dataset ``node`` as float64, after checking dtype, rank and size from the header alone."""
+    shape = tuple(int(n) for n in node.shape) if node.shape is not None else ()
+    if node.dtype.kind not in "fiu":
+        raise data_error(path, f"expected a numeric array, got dtype {node.dtype}", name)
+    if len(shape) != ndim:
+        raise data_error(path, f"expected {ndim} dimensions, got shape {shape}", name)
+    if shape[0] > max_rows or (max_columns is not None and ndim > 1 and shape[1] > max_columns):
+        raise data_error(
+            path, f"claims shape {shape}, more than the {max_rows} rows"
+            f"{'' if max_columns is None else f' / {max_columns} columns'} a recording can have "
+            "(a damaged header?)", name,
+        )
     try:
         array = node[()]
-    except OSError as error:  # truncated or corrupt chunks
-        raise data_error(path, f"cannot be read ({error})", name) from None
+    except _H5_FAILURES as error:  # truncated or corrupt chunks
+        raise data_error(path, f"cannot be read ({_one_line(error)})", name) from None
     if not isinstance(array, np.ndarray) or array.dtype.kind not in "fiu":
         raise data_error(path, f"expected a numeric array, got dtype {getattr(array, 'dtype', type(array))}", name)
     if array.ndim != ndim:
@@ -119,7 +177,10 @@ def _string_list(attrs, key: str, path: Path, dataset: str) -> list[str]:
     if key not in attrs:
         raise data_error(path, f"missing attribute '{key}'", dataset)
     value = np.atleast_1d(np.asarray(attrs[key]))
-    return [_decode(v) for v in value.tolist()]
+    try:
+        return [_decode(v) for v in value.tolist()]
+    except UnicodeDecodeError as error:
+        raise data_error(path, f"attribute '{key}' is not UTF-8 text ({_one_line(error)})", dataset) from None
 
 
 def recording_files(directory: str | Path, name: str) -> dict[str, Path]:
@@ -132,6 +193,22 @@ def recording_files(directory: str | Path, name: str) -> dict[str, Path]:
         "gaze": d / f"{name}{fmt.GAZE_SUFFIX}",
         "instructions": d / f"{name}{fmt.INSTRUCTIONS_SUFFIX}",
     }
+
+
+def dataset_files(directory: str | Path) -> list[Path]:
+    """Every file of a MoGaze directory that this reader may read (``scene.xml``, the generator's
+    manifest, each recording's files), whether it exists or not.
+
+    For refusing an output path that would replace one of them
+    (:func:`lgpjax.fileio.check_output_path` with ``inputs=dataset_files(d)``).
+    """
+    d = Path(directory)
+    suffixes = (fmt.HUMAN_SUFFIX, fmt.OBJECT_SUFFIX, fmt.SEGMENT_SUFFIX, fmt.GAZE_SUFFIX, fmt.INSTRUCTIONS_SUFFIX)
+    try:
+        files = sorted(p for p in d.iterdir() if p.name.endswith(suffixes))
+    except OSError:
+        files = []
+    return [d / fmt.SCENE_FILE, d / fmt.MANIFEST_FILE, *files]
 
 
 def _recording_sort_key(name: str) -> tuple[int, int]:
@@ -197,17 +274,53 @@ def read_scene(path: str | Path) -> dict[int, SceneBody]:
     return bodies
 
 
-def _read_human(path: Path) -> tuple[np.ndarray, dict[str, float], int]:
-    with _open_h5(path) as h5:
-        node = _dataset(h5, path, fmt.HUMAN_DATASET)
-        data = _float_array(node, path, fmt.HUMAN_DATASET)
-        columns = _string_list(node.attrs, "description", path, fmt.HUMAN_DATASET)
-        keys = _string_list(node.attrs, "keys_fixed", path, fmt.HUMAN_DATASET)
-        if "values_fixed" not in node.attrs:
-            raise data_error(path, "missing attribute 'values_fixed'", fmt.HUMAN_DATASET)
-        values = np.atleast_1d(np.asarray(node.attrs["values_fixed"], dtype=np.float64))
-        startframe = int(np.asarray(node.attrs.get("startframe", 0)).reshape(-1)[0])
+def _read_fixed(attrs, path: Path) -> tuple[dict[str, float], dict]:
+    """``keys_fixed`` / ``values_fixed`` as humoro reads them, completed from the template body.
+
+    Returns ``(offsets over format.FIXED_KEYS, notes)`` with ``notes`` listing the names that
+    were ignored (not prismatic joints of the model) and the joints that took the template value.
+    """
+    from lgpjax.data.human_model import TEMPLATE_OFFSETS
+
     ds = fmt.HUMAN_DATASET
+    has_keys, has_values = "keys_fixed" in attrs, "values_fixed" in attrs
+    if has_keys != has_values:
+        present, absent = ("keys_fixed", "values_fixed") if has_keys else ("values_fixed", "keys_fixed")
+        raise data_error(path, f"attribute '{present}' without '{absent}'", ds)
+    keys: list[str] = []
+    values = np.zeros(0)
+    if has_keys:
+        keys = _string_list(attrs, "keys_fixed", path, ds)
+        raw = np.atleast_1d(np.asarray(attrs["values_fixed"]))
+        if raw.dtype.kind not in "fiu" or raw.ndim != 1:
+            raise data_error(path, f"'values_fixed' must be a list of numbers, got {raw.dtype} {raw.shape}", ds)
+        values = raw.astype(np.float64)
+        if len(keys) != len(values):
+            raise data_error(path, f"'keys_fixed' has {len(keys)} names, 'values_fixed' {len(values)} values", ds)
+    from_file = dict(zip(keys, (float(v) for v in values)))  # a repeated name: the last wins, as in humoro
+    known = set(fmt.FIXED_KEYS)
+    bad = [k for k in fmt.FIXED_KEYS if k in from_file and not np.isfinite(from_file[k])]
+    if bad:
+        raise data_error(path, f"'values_fixed' is not finite for {bad[:4]}", ds)
+    offsets = {k: from_file.get(k, TEMPLATE_OFFSETS[k]) for k in fmt.FIXED_KEYS}
+    notes = {
+        "ignored_fixed_keys": sorted(k for k in from_file if k not in known),
+        "template_fixed_keys": [k for k in fmt.FIXED_KEYS if k not in from_file],
+    }
+    return offsets, notes
+
+
+def _read_human(path: Path) -> tuple[np.ndarray, dict[str, float], int, dict]:
+    ds = fmt.HUMAN_DATASET
+    with _h5_guard(path, ds), _open_h5(path) as h5:
+        node = _dataset(h5, path, ds)
+        data = _float_array(node, path, ds, max_columns=MAX_COLUMNS)
+        columns = _string_list(node.attrs, "description", path, ds)
+        fixed, notes = _read_fixed(node.attrs, path)
+        raw_start = np.asarray(node.attrs.get("startframe", 0)).reshape(-1)
+        if raw_start.size != 1 or raw_start.dtype.kind not in "iu":
+            raise data_error(path, f"attribute 'startframe' must be one integer, got {raw_start.tolist()!r}", ds)
+        startframe = int(raw_start[0])
     if data.shape[1] != len(fmt.HUMAN_COLUMNS):
         raise data_error(path, f"expected {len(fmt.HUMAN_COLUMNS)} columns, got shape {data.shape}", ds)
     if len(columns) != data.shape[1]:
@@ -223,15 +336,7 @@ def _read_human(path: Path) -> tuple[np.ndarray, dict[str, float], int]:
     _check_finite(data, path, ds, columns)
     order = [columns.index(c) for c in fmt.HUMAN_COLUMNS]
     data = np.ascontiguousarray(data[:, order])
-    if len(keys) != len(values):
-        raise data_error(path, f"'keys_fixed' has {len(keys)} names, 'values_fixed' {len(values)} values", ds)
-    fixed = dict(zip(keys, (float(v) for v in values)))
-    missing = [k for k in fmt.FIXED_KEYS if k not in fixed]
-    if missing:
-        raise data_error(path, f"'keys_fixed' lacks {missing[:4]}{' ...' if len(missing) > 4 else ''}", ds)
-    if not np.all(np.isfinite(values)):
-        raise data_error(path, "'values_fixed' has non-finite values", ds)
-    return data, fixed, startframe
+    return data, fixed, startframe, notes
 
 
 def _body_id(key: str, path: Path) -> int:
@@ -246,7 +351,7 @@ def _read_objects(path: Path, scene: dict[int, SceneBody], scene_path: Path, n_f
     import h5py
 
     objects: dict[str, np.ndarray] = {}
-    with _open_h5(path) as h5:
+    with _h5_guard(path, fmt.OBJECT_GROUP), _open_h5(path) as h5:
         if fmt.OBJECT_GROUP not in h5 or not isinstance(h5[fmt.OBJECT_GROUP], h5py.Group):
             raise data_error(path, f"missing group; the file has {sorted(h5.keys())}", fmt.OBJECT_GROUP)
         group = h5[fmt.OBJECT_GROUP]
@@ -266,6 +371,8 @@ def _read_objects(path: Path, scene: dict[int, SceneBody], scene_path: Path, n_f
             node = group[key]
             if not isinstance(node, h5py.Dataset):
                 raise data_error(path, "is a group, expected a dataset", name)
+            if tuple(node.shape or ()) != (n_frames, 7):
+                raise data_error(path, f"expected shape ({n_frames}, 7) (frames of the human data, x y z qx qy qz qw), got {node.shape}", name)
             array = _float_array(node, path, name)
             if array.shape != (n_frames, 7):
                 raise data_error(path, f"expected shape ({n_frames}, 7) (frames of the human data, x y z qx qy qz qw), got {array.shape}", name)
@@ -277,42 +384,72 @@ def _read_objects(path: Path, scene: dict[int, SceneBody], scene_path: Path, n_f
     return objects
 
 
-def _read_segments(path: Path, n_frames: int) -> np.ndarray:
-    with _open_h5(path) as h5:
-        node = _dataset(h5, path, fmt.SEGMENT_DATASET)
-        names = node.dtype.names or ()
-        ds = fmt.SEGMENT_DATASET
-        if not {"start", "end", "label"} <= set(names):
-            raise data_error(path, f"expected fields start, end, label, got dtype {node.dtype}", ds)
-        try:
-            raw = node[()]
-        except OSError as error:
-            raise data_error(path, f"cannot be read ({error})", ds) from None
+def _segment_rows(h5, path: Path, name: str, n_frames: int, allowed: set[str], what: str) -> np.ndarray:
+    """Rows ``(start, end, label)`` of one (start i8, end i8, label S32) dataset, checked."""
+    node = _dataset(h5, path, name)
+    names = node.dtype.names or ()
+    if not {"start", "end", "label"} <= set(names):
+        raise data_error(path, f"expected fields start, end, label, got dtype {node.dtype}", name)
+    n_rows = int(node.shape[0]) if node.shape else 1
+    if n_rows > 2 * n_frames + 2:
+        raise data_error(path, f"claims {n_rows} rows for {n_frames} frames (a damaged header?)", name)
+    try:
+        raw = node[()]
+    except _H5_FAILURES as error:
+        raise data_error(path, f"cannot be read ({_one_line(error)})", name) from None
     raw = np.atleast_1d(raw)
-    labels = [_decode(v) for v in raw["label"].tolist()]
+    labels = []
+    for i, value in enumerate(raw["label"].tolist()):
+        try:
+            labels.append(_decode(value))
+        except UnicodeDecodeError:
+            raise data_error(path, f"row {i}: label {value!r} is not UTF-8 text", name) from None
     seg = np.empty(len(raw), dtype=[("start", "<i8"), ("end", "<i8"), ("label", object)])
     seg["start"] = raw["start"]
     seg["end"] = raw["end"]
     seg["label"] = labels
-    allowed = set(fmt.MOVABLE_OBJECTS) | {fmt.NULL_LABEL}
     for i, (s, e, label) in enumerate(zip(seg["start"], seg["end"], labels)):
         if label not in allowed:
-            raise data_error(path, f"row {i}: unknown label {label!r} (expected 'null' or a movable object)", ds)
+            raise data_error(path, f"row {i}: unknown label {label!r} (expected {what})", name)
         if s < 0 or e < s or e > n_frames:
-            raise data_error(path, f"row {i}: frames ({s}, {e}) outside 0..{n_frames - 1} or reversed", ds)
+            raise data_error(path, f"row {i}: frames ({s}, {e}) outside 0..{n_frames - 1} or reversed", name)
         if i and s < seg["end"][i - 1]:
             raise data_error(
-                path, f"row {i}: starts at {s}, before the previous row ends at {seg['end'][i - 1]}", ds
+                path, f"row {i}: starts at {s}, before the previous row ends at {seg['end'][i - 1]}", name
             )
     return seg
 
 
-def _read_gaze(path: Path) -> tuple[np.ndarray | None, np.ndarray | None]:
+def _read_segments(path: Path, n_frames: int) -> tuple[np.ndarray, list[dict] | None]:
+    """The carry rows of ``segments`` and, when the file has them, the task rows of ``tasks``."""
+    with _h5_guard(path, fmt.SEGMENT_DATASET), _open_h5(path) as h5:
+        seg = _segment_rows(h5, path, fmt.SEGMENT_DATASET, n_frames, set(fmt.MOVABLE_OBJECTS) | {fmt.NULL_LABEL},
+                            "'null' or a movable object")
+        tasks = None
+        if TASK_LABELS_DATASET in h5:
+            rows = _segment_rows(h5, path, TASK_LABELS_DATASET, n_frames, set(fmt.TASKS), f"one of {', '.join(fmt.TASKS)}")
+            tasks = [{"task": str(label), "start": int(a), "end": int(b)}
+                     for a, b, label in zip(rows["start"], rows["end"], rows["label"])]
+            for i, t in enumerate(tasks):
+                if i and t["start"] <= tasks[i - 1]["end"]:
+                    raise data_error(path, f"row {i}: task stretches overlap", TASK_LABELS_DATASET)
+    return seg, tasks
+
+
+def read_task_labels(path: str | Path, n_frames: int) -> list[dict] | None:
+    """The task stretches ``{"task", "start", "end"}`` (end inclusive) of a segmentation file's
+    ``tasks`` dataset, or None when the file has no task labels."""
+    return _read_segments(Path(path), n_frames)[1]
+
+
+def _read_gaze(path: Path, n_frames: int = MAX_FRAMES) -> tuple[np.ndarray | None, np.ndarray | None]:
     if not path.is_file():
         return None, None
-    with _open_h5(path) as h5:
+    with _h5_guard(path, fmt.GAZE_DATASET), _open_h5(path) as h5:
         node = _dataset(h5, path, fmt.GAZE_DATASET)
-        gaze = _float_array(node, path, fmt.GAZE_DATASET)
+        # real gaze files may have a frame more or less than the human data
+        gaze = _float_array(node, path, fmt.GAZE_DATASET, max_rows=min(MAX_FRAMES, 2 * n_frames + 120),
+                            max_columns=MAX_COLUMNS)
         calibration = None
         if "calibration" in node.attrs:
             calibration = np.asarray(node.attrs["calibration"], dtype=np.float64).reshape(-1)
@@ -342,10 +479,14 @@ def read_instructions(path: str | Path, n_frames: int | None = None) -> list[dic
         raise data_error(path, "file not found") from None
     except UnicodeDecodeError as error:
         raise data_error(path, f"not UTF-8 text ({error})") from None
+    except OSError as error:
+        raise data_error(path, f"cannot be read ({error.strerror or error})") from None
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as error:
         raise data_error(path, f"invalid JSON at line {error.lineno}, column {error.colno}: {error.msg}") from None
+    except RecursionError:
+        raise data_error(path, "JSON nested too deeply") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("stretches"), list):
         raise data_error(path, "expected a JSON object with a 'stretches' list")
     if doc.get("format", INSTRUCTIONS_FORMAT) != INSTRUCTIONS_FORMAT:
@@ -376,8 +517,9 @@ def load_recording(directory: str | Path, name: str) -> Recording:
 
     ``human`` columns are returned in ``format.HUMAN_COLUMNS`` order (reordered by the
     ``description`` attribute if the file orders them differently); ``segments`` keeps the
-    file's rows (end inclusive, double ``null`` rows kept); ``gaze`` and ``tasks`` are None
-    when their files are absent.
+    file's rows (end inclusive, double ``null`` rows kept); ``gaze`` is None when its file is
+    absent; ``tasks`` comes from the instructions file, else from the segmentation file's task
+    labels, else is None (``extra["tasks_source"]`` says which).
     """
     directory = Path(directory)
     if not directory.is_dir():
@@ -385,12 +527,17 @@ def load_recording(directory: str | Path, name: str) -> Recording:
     files = recording_files(directory, name)
     scene_path = directory / fmt.SCENE_FILE
     scene = read_scene(scene_path)
-    human, fixed, startframe = _read_human(files["human"])
+    human, fixed, startframe, notes = _read_human(files["human"])
     n_frames = human.shape[0]
     objects = _read_objects(files["objects"], scene, scene_path, n_frames)
-    segments = _read_segments(files["segments"], n_frames)
-    gaze, calibration = _read_gaze(files["gaze"])
-    tasks = read_instructions(files["instructions"], n_frames) if files["instructions"].is_file() else None
+    segments, task_labels = _read_segments(files["segments"], n_frames)
+    gaze, calibration = _read_gaze(files["gaze"], n_frames)
+    if files["instructions"].is_file():
+        tasks, tasks_source = read_instructions(files["instructions"], n_frames), "instructions"
+    elif task_labels is not None:
+        tasks, tasks_source = task_labels, "labels"
+    else:
+        tasks, tasks_source = None, None
     return Recording(
         name=name,
         human=human,
@@ -403,7 +550,8 @@ def load_recording(directory: str | Path, name: str) -> Recording:
         gaze_calibration=calibration,
         tasks=tasks,
         frame_rate=fmt.FRAME_RATE_HZ,
-        extra={"directory": str(directory), "scene_ids": {b.name: b.id for b in scene.values()}},
+        extra={"directory": str(directory), "scene_ids": {b.name: b.id for b in scene.values()},
+               "tasks_source": tasks_source, **notes},
     )
 
 

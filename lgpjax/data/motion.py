@@ -5,16 +5,17 @@ into :class:`~lgpjax.data.records.RecordingArrays`. The person:
 
 1. stands briefly at ``plan.start_xy``;
 2. for every carry: walks to a *stance* in front of the source location, reaches
-   (a pause of 1-2 s) and grasps the object with the right hand, walks to a
+   (a pause of 0.5-1 s) and grasps the object with the right hand, walks to a
    stance at the target location, reaches and releases it at ``target_xyz``;
-   between task stretches the person stands for 1.5-3 s.
+   between task stretches the person stands for 0.8-1.8 s.
 
 Walking paths avoid the furniture and chair discs inflated by the human radius
 (:mod:`lgpjax.data.paths2d`); a stance may lie inside its own location's disc
 (people stand next to a table, inside the robot's obstacle circle) but outside
 the furniture footprint inflated by the human radius. Speed along a path:
 ``v(t) = v_max (1 - cos(pi t / T_a)) / 2`` up and down ramps of ``T_a`` seconds
-around a cruise at ``v_max ~ U(1.0, 1.35)`` m/s. Heading = path tangent
+around a cruise at ``v_max ~ U(1.1, 1.45)`` m/s (MoGaze's participants walk briskly:
+about 1,600 pick-and-place actions in 180 minutes, 6.6 s each). Heading = path tangent
 (Gaussian-smoothed), turning in place with a smoothstep at stances.
 
 Joint angles: a gait driven by the phase ``phi = 2 pi int v / stride`` (hip
@@ -71,14 +72,14 @@ class MotionConfig:
       heading_sigma: Gaussian smoothing of the walking heading (s).
     """
 
-    speed_range: tuple[float, float] = (1.0, 1.35)
-    ramp_time: float = 0.9
-    pause_range: tuple[float, float] = (1.0, 2.0)
+    speed_range: tuple[float, float] = (1.1, 1.45)
+    ramp_time: float = 0.8
+    pause_range: tuple[float, float] = (0.5, 1.0)
     grasp_hold: float = 0.12
     turn_time: float = 0.45
     turn_window: float = 1.5
     start_idle: tuple[float, float] = (0.5, 1.5)
-    task_idle: tuple[float, float] = (1.5, 3.0)
+    task_idle: tuple[float, float] = (0.8, 1.8)
     end_idle: tuple[float, float] = (1.0, 1.5)
     stride_per_height: float = 0.8
     reach_distance: float = 0.42

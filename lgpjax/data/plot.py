@@ -53,6 +53,9 @@ def carried_stretches(recording: Recording, frames: tuple[int, int]) -> list[tup
 def plot_recording(recording: Recording, out: Path, frames: tuple[int, int] | None = None) -> None:
     """Write a PNG top view of ``recording`` (all frames, or ``frames = (start, end)``, end exclusive) to ``out``.
 
+    The image is written atomically (:func:`lgpjax.fileio.atomic_write_bytes`): an existing
+    ``out`` keeps its permissions and is replaced only once the image is complete.
+
     Draws furniture footprints with their obstacle (solid), area (dashed) and
     limit (dotted) circles, chairs, the pelvis path coloured by time, each
     carried object's path from pick (o) to place (square) with its name, and
@@ -125,9 +128,13 @@ def plot_recording(recording: Recording, out: Path, frames: tuple[int, int] | No
         f"{recording.name}: frames {a}-{b} ({(b - a) / rate:.1f} s), {len(stretches)} carried objects\n"
         f"pick o -> place [] ; pelvis path coloured by time"
     )
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png")
+    import io
+
+    from lgpjax.fileio import atomic_write_bytes
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    atomic_write_bytes(Path(out), buffer.getvalue())
 
 
 def _circle(center, radius: float, color: str, style: str, fill: bool = False):

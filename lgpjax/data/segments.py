@@ -8,10 +8,16 @@ Selection (the paper's experiment A): stretches of ``set_table_2`` or ``set_tabl
 4 to 7 carries. With the default generated dataset there are exactly 63. Experiment B uses a
 fixed list of 8 of them (:func:`prediction_segments`).
 
-Recordings without an instructions file (a real MoGaze download) get their stretches from
-:func:`infer_stretches`: maximal runs of carries in one direction (shelf -> table is setting,
-table -> shelf is clearing), the number of persons being the larger of the numbers of plates
-and cups carried.
+Where the stretches come from, per recording (``TaskSegment.source``):
+
+1. ``"instructions"``: the recording's instructions file (``pN_M_instructions.json``, written
+   by this project's generator);
+2. ``"labels"``: task labels the download itself carries, a ``tasks`` dataset in the
+   segmentation file (``lgpjax.data.loader.read_task_labels``);
+3. ``"heuristic"``: neither is present (a plain MoGaze download): :func:`infer_stretches`
+   reconstructs them from where the carried objects go. It is a fallback with limits; the
+   cases it cannot decide are listed in its docstring and reported per stretch in
+   ``TaskSegment.notes``.
 """
 
 from __future__ import annotations
@@ -51,6 +57,8 @@ class TaskSegment:
       objects: the carried objects, in the order of their first carry.
       n_carries: number of carries (pick-and-place actions) in the stretch.
       carries: the carries themselves.
+      source: where the stretch comes from: ``"instructions"``, ``"labels"`` or ``"heuristic"``.
+      notes: for heuristic stretches, what the heuristic could not decide (one sentence each).
     """
 
     recording: str
@@ -60,6 +68,8 @@ class TaskSegment:
     objects: tuple[str, ...]
     n_carries: int
     carries: tuple[Carry, ...] = ()
+    source: str = "instructions"
+    notes: tuple[str, ...] = ()
 
     @property
     def duration_s(self) -> float:
@@ -83,10 +93,11 @@ def carries(recording: Recording) -> list[Carry]:
     ]
 
 
-def _stretch(recording: Recording, task: str, start: int, end: int, all_carries: list[Carry]) -> TaskSegment:
+def _stretch(recording: Recording, task: str, start: int, end: int, all_carries: list[Carry],
+             source: str = "instructions", notes: tuple[str, ...] = ()) -> TaskSegment:
     inside = tuple(c for c in all_carries if start <= c.start <= end)
     objects = tuple(dict.fromkeys(c.obj for c in inside))
-    return TaskSegment(recording.name, start, end, task, objects, len(inside), inside)
+    return TaskSegment(recording.name, start, end, task, objects, len(inside), inside, source, notes)
 
 
 def _location_of(point: np.ndarray, centers: dict[str, np.ndarray]) -> str | None:
@@ -101,13 +112,34 @@ def _location_of(point: np.ndarray, centers: dict[str, np.ndarray]) -> str | Non
 
 
 def infer_stretches(recording: Recording) -> list[tuple[str, int, int]]:
-    """``(task, start, end)`` stretches of a recording without instructions, from where objects go.
+    """``(task, start, end)`` stretches of a recording without task labels (see :func:`infer_stretches_noted`)."""
+    return [(task, start, end) for task, start, end, _ in infer_stretches_noted(recording)]
 
-    Each carry is classified by the locations (area circles of the furniture at frame 0)
-    holding the object at its first and last frame: shelf -> table sets, table -> shelf
-    clears. A stretch is a maximal run of carries of one kind; it spans from the frame after
-    the previous stretch's last carry to its own last carry's end. Persons = max(plates, cups)
-    carried, clipped to 1..3.
+
+def infer_stretches_noted(recording: Recording) -> list[tuple[str, int, int, tuple[str, ...]]]:
+    """The heuristic fallback: ``(task, start, end, notes)`` from where the carried objects go.
+
+    Each carry (an object row of the segmentation) is classified by the locations (area circles
+    of the furniture at frame 0) holding the object at its first and last frame: shelf -> table
+    sets, table -> shelf clears. A stretch is a maximal run of carries of one kind; it spans from
+    the frame after the previous stretch's last carry to its own last carry's end. Persons =
+    max(plates, cups) carried, clipped to 1..4 (the table's seats).
+
+    What it cannot decide (each case is written into the stretch's ``notes``):
+
+    * a carry that starts or ends outside every location's area circle (set down on a chair or
+      the floor, tracking lost), or that stays within one kind of location (table -> table,
+      shelf -> shelf: rearranging): it has no direction and joins no run; it is counted in
+      the stretch its frames fall in, which for a cup re-placed right after setting the table
+      is the following clearing stretch (one carry too many there, one too few in the setting);
+    * two instructions of the same direction in a row (``set_table_1`` then ``set_table_2``
+      with no clearing between) form one run: they come out as one stretch;
+    * the number of persons when plates and cups disagree (2 plates and 3 cups: a
+      ``set_table_2`` with a spare cup or a ``set_table_3`` missing a plate): the larger is
+      taken;
+    * more than 4 plates or cups in one run (two instructions merged): clipped to ``*_table_4``;
+    * where a stretch starts: the instruction's onset is not in the files, so the idle time
+      before the first carry is given to the stretch.
     """
     from lgpjax.scene import LOCATION_SPECS
 
@@ -115,12 +147,18 @@ def infer_stretches(recording: Recording) -> list[tuple[str, int, int]]:
         name: recording.objects[spec.body][0, :2] for name, spec in LOCATION_SPECS.items()
     }
     runs: list[tuple[str, list[Carry]]] = []
+    undecided: list[tuple[Carry, str]] = []
     for c in carries(recording):
         traj = recording.objects[c.obj]
         src = _location_of(traj[c.start, :3], centers)
         dst = _location_of(traj[min(c.end, len(traj) - 1), :3], centers)
         kind = "set" if dst == "table" and src != "table" else "clear" if src == "table" and dst != "table" else None
-        if kind is None:
+        if kind is None or src is None or dst is None:
+            if src is None or dst is None:
+                undecided.append((c, f"carry of {c.obj} at frame {c.start} {'starts' if src is None else 'ends'} "
+                                     "outside every location area: no direction"))
+            else:
+                undecided.append((c, f"carry of {c.obj} at frame {c.start} goes {src} -> {dst}: no direction"))
             continue
         if runs and runs[-1][0] == kind:
             runs[-1][1].append(c)
@@ -131,23 +169,34 @@ def infer_stretches(recording: Recording) -> list[tuple[str, int, int]]:
     for kind, run in runs:
         plates = len({c.obj for c in run if c.obj.startswith("plate")})
         cups = len({c.obj for c in run if c.obj.startswith("cup")})
-        persons = min(3, max(1, plates, cups))
+        persons = min(fmt.MAX_PERSONS, max(1, plates, cups))
         task = f"{'set' if kind == 'set' else 'clear'}_table_{persons}"
         start = previous_end + 1
         end = run[-1].end
-        stretches.append((task, start, end))
+        notes = [why for c, why in undecided if start <= c.start <= end]
+        if plates != cups:
+            notes.append(f"{plates} plates but {cups} cups: persons taken as {persons}")
+        if max(plates, cups) > fmt.MAX_PERSONS:
+            notes.append(f"{max(plates, cups)} plates or cups in one run: clipped to {task}")
+        stretches.append((task, start, end, tuple(notes)))
         previous_end = end
+    trailing = [why + " (after the last stretch: in none)" for c, why in undecided if c.start > previous_end]
+    if trailing and stretches:
+        task, start, end, notes = stretches[-1]
+        stretches[-1] = (task, start, end, notes + tuple(trailing))
     return stretches
 
 
 def task_stretches(recording: Recording) -> list[TaskSegment]:
-    """Every task stretch of ``recording`` (from its instructions, else :func:`infer_stretches`)."""
+    """Every task stretch of ``recording``: from its task labels (instructions file or the
+    segmentation file's ``tasks``), else from :func:`infer_stretches_noted`."""
     all_carries = carries(recording)
     if recording.tasks is not None:
-        spans = [(t["task"], int(t["start"]), int(t["end"])) for t in recording.tasks]
-    else:
-        spans = infer_stretches(recording)
-    return [_stretch(recording, task, s, e, all_carries) for task, s, e in spans]
+        source = recording.extra.get("tasks_source") or "instructions"
+        return [_stretch(recording, t["task"], int(t["start"]), int(t["end"]), all_carries, source)
+                for t in recording.tasks]
+    return [_stretch(recording, task, s, e, all_carries, "heuristic", notes)
+            for task, s, e, notes in infer_stretches_noted(recording)]
 
 
 def is_selected(segment: TaskSegment, tasks: Iterable[str] = SELECTED_TASKS,

@@ -24,7 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-skeletons", type=int, default=None, help="skeletons ranked per segment (default 32)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N segments")
     parser.add_argument("--seed", type=int, default=None, help="seed of the default synthetic dataset (default 0)")
-    parser.add_argument("--out", type=Path, default=Path("out/demo.json"), help="JSON report (default out/demo.json)")
+    parser.add_argument("--out", type=Path, default=Path("out/demo.json"),
+                        help="JSON report (default out/demo.json; checked before the run, written atomically)")
     parser.set_defaults(func=run)
 
 
@@ -34,9 +35,14 @@ def run(args: argparse.Namespace) -> int:
     from lgpjax.config import load_config
     from lgpjax.lgp.demo import DemoConfig, run_demo, write_report
 
+    from lgpjax.fileio import check_output_path
+    from lgpjax.lgp.demo import report_inputs
+
     config = load_config(args.config, DemoConfig) if args.config else DemoConfig()
     overrides = {k: getattr(args, k) for k in ("max_skeletons", "limit", "seed") if getattr(args, k) is not None}
     config = replace(config, **overrides)
+    # before any work: --out must be writable and none of the files the run reads
+    check_output_path(args.out, inputs=report_inputs(args.data_dir, args.config, config.seed))
     report = run_demo(args.data_dir, config)
     print(f"{'segment':>16} {'objs':>4} {'len':>4} {'count':>6} {'status':>10} {'cost':>9} {'viol':>8} {'path m':>7}")
     for row in report["segments"]:

@@ -17,7 +17,6 @@ This is the robot planning every segment alone (no human in the scene); the
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from dataclasses import dataclass
@@ -51,6 +50,9 @@ class DemoConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        from lgpjax.fileio import check_seed
+
+        check_seed(self.seed, flag="seed")
         if self.max_skeletons < 1:
             raise ConfigError(f"max_skeletons must be >= 1, got {self.max_skeletons}")
         if self.limit is not None and self.limit < 1:
@@ -125,9 +127,27 @@ def run_demo(data_dir: str | Path | None, config: DemoConfig = DemoConfig(), *, 
     }
 
 
+def report_inputs(data_dir: str | Path | None, config_path: str | Path | None, seed: int) -> list[Path]:
+    """Every file a run reads: the settings file, the domain, and the dataset's files.
+
+    For :func:`lgpjax.fileio.check_output_path` before the run (an output path onto one of
+    them is refused). The dataset is resolved without generating it.
+    """
+    from lgpjax.data.cache import DATA_DIR_ENV, default_dataset_dir
+    from lgpjax.data.loader import dataset_files
+
+    if data_dir is not None:
+        directory = Path(data_dir)
+    elif os.environ.get(DATA_DIR_ENV):
+        directory = Path(os.environ[DATA_DIR_ENV])
+    else:
+        directory = default_dataset_dir(seed)
+    return [p for p in (config_path, configs_dir() / "domains" / "set_table.pddl") if p is not None] + \
+        dataset_files(directory)
+
+
 def write_report(report: dict, out: Path) -> None:
-    """Write ``report`` as JSON atomically (temp file in the same directory, then rename)."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(json.dumps(report, indent=1))
-    os.replace(tmp, out)
+    """Write ``report`` as JSON atomically, keeping an existing file's permissions (:mod:`lgpjax.fileio`)."""
+    from lgpjax.fileio import atomic_write_json
+
+    atomic_write_json(out, report, indent=1, allow_nan=True)

@@ -74,6 +74,8 @@ class Domain:
       predicates: predicate -> declared argument types (None = untyped).
       actions: action schemas in file order.
       filename: the source file, for messages.
+      warnings: one line per thing read but not as written (``file:line:col: message``), e.g. a
+        ``(at start ...)`` flattened inside a plain ``:action``.
     """
 
     name: str
@@ -83,6 +85,7 @@ class Domain:
     predicates: dict[str, tuple[str | None, ...]] = field(default_factory=dict)
     actions: tuple[ActionSchema, ...] = ()
     filename: str = "<string>"
+    warnings: tuple[str, ...] = ()
 
     def is_subtype(self, child: str | None, parent: str | None) -> bool:
         """True when ``child`` equals ``parent`` or descends from it (None = untyped matches anything)."""

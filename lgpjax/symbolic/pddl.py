@@ -1,16 +1,24 @@
 """PDDL reader: domain and problem files (on the s-expressions of :mod:`lgpjax.symbolic.sexpr`).
 
-Supported: ``:requirements``, ``:types`` with a hierarchy (``a b - parent``),
-``:constants`` / ``:objects``, ``:predicates``, ``:functions`` (read, unused),
-``:action`` and ``:durative-action`` (``:duration (= ?duration N)``; ``at start``,
-``at end`` and ``over all`` flattened), ``and`` / ``not`` in conditions, effects
-and goals, the ``?*`` wildcard in delete effects, ``;`` comments. Names are
-case-insensitive (everything is lower-cased). Every error names the file, line
-and column: ``configs/x.pddl:12:5: expected ')' ...``.
+Supported: ``:requirements`` (the flags of :data:`SUPPORTED_REQUIREMENTS`; a declared
+flag this reader does not implement is refused rather than silently ignored),
+``:types`` with a hierarchy (``a b - parent``), ``:constants`` / ``:objects``,
+``:predicates``, ``:functions`` (read, unused), ``:action`` and ``:durative-action``
+(``:duration (= ?duration N)``; ``at start``, ``at end`` and ``over all`` flattened),
+``and`` / ``not`` in conditions, effects and goals, the ``?*`` wildcard in delete
+effects, ``;`` comments. Names are case-insensitive (everything is lower-cased). Every
+error names the file, line and column: ``configs/x.pddl:12:5: expected ')' ...``.
+
+The paper prints pick's precondition with ``(at start (agent-free))`` inside a plain
+``:action``. Such a time specifier has no meaning without a duration; it is flattened
+like a durative action's and reported as one warning per action and specifier
+(:class:`PddlWarning`, also kept in ``Domain.warnings``), so the paper's domain parses
+verbatim.
 """
 
 from __future__ import annotations
 
+import warnings as _warnings
 from fractions import Fraction
 from pathlib import Path
 
@@ -30,6 +38,18 @@ from lgpjax.symbolic.errors import (
 from lgpjax.symbolic.problem import Problem, check_fact, merge_objects
 from lgpjax.symbolic.sexpr import Node, SList, Token, read_sexpr
 
+SUPPORTED_REQUIREMENTS: tuple[str, ...] = ("strips", "typing", "negative-preconditions", "durative-actions")
+"""``:requirements`` flags this reader implements. Others (``:adl``, ``:equality``,
+``:conditional-effects``, ``:disjunctive-preconditions``, ``:fluents``, ...) are refused
+where they are declared: accepting them would promise semantics the search does not have.
+Flags need not be declared: a domain using negative preconditions without
+``:negative-preconditions`` parses (the reference implementation's domains do so)."""
+
+
+class PddlWarning(UserWarning):
+    """Something in a PDDL file that is read, but not as written (the message names file, line, column)."""
+
+
 # --------------------------------------------------------------------------- shared helpers
 
 
@@ -38,6 +58,29 @@ class _Reader:
 
     def __init__(self, filename: str):
         self.filename = filename
+        self.warnings: list[str] = []
+
+    def warn(self, node: Node, message: str) -> None:
+        """Record a one-line warning at ``node``'s position and issue it as a :class:`PddlWarning`."""
+        text = f"{self.filename}:{node.line}:{node.column}: {message}"
+        self.warnings.append(text)
+        _warnings.warn(text, PddlWarning, stacklevel=4)
+
+    def requirements(self, body: tuple[Node, ...]) -> list[str]:
+        """The flags of a ``(:requirements ...)`` section; unimplemented ones are refused."""
+        out = []
+        for tok in body:
+            req = self.word(tok, "a requirement flag such as ':strips'")
+            if not req.startswith(":"):
+                raise self.fail(tok, f"expected a requirement flag starting with ':', found {req!r}")
+            if req[1:] not in SUPPORTED_REQUIREMENTS:
+                raise self.fail(
+                    tok, f"requirement {req} is not implemented by this planner (supported: "
+                    f"{', '.join(':' + r for r in SUPPORTED_REQUIREMENTS)}); remove it if the domain does not "
+                    "use it", UnsupportedPddlError,
+                )
+            out.append(req[1:])
+        return out
 
     def fail(self, node: Node, message: str, cls: type = PddlSyntaxError):
         return cls(message, self.filename, node.line, node.column)
@@ -124,11 +167,7 @@ def parse_domain(text: str, filename: str = "<string>") -> Domain:
             seen_sections.add(head)
         body = sec.items[1:]
         if head == ":requirements":
-            for tok in body:
-                req = r.word(tok, "a requirement flag such as ':strips'")
-                if not req.startswith(":"):
-                    raise r.fail(tok, f"expected a requirement flag starting with ':', found {req!r}")
-                requirements.append(req[1:])
+            requirements.extend(r.requirements(body))
         elif head == ":types":
             for tok, parent, _pnode in r.typed_list(body, "a type name", None):
                 t = r.name(tok, "a type name")
@@ -175,7 +214,8 @@ def parse_domain(text: str, filename: str = "<string>") -> Domain:
         if any(a.name == schema.name for a in actions):
             raise r.fail(sec, f"action {schema.name!r} defined twice", DuplicateDefinitionError)
         actions.append(schema)
-    return Domain(name, tuple(requirements), types, constants, predicates, tuple(actions), filename)
+    return Domain(name, tuple(requirements), types, constants, predicates, tuple(actions), filename,
+                  tuple(r.warnings))
 
 
 def _expect_define(r: _Reader, root: SList, kind: str) -> tuple[str, tuple[Node, ...]]:
@@ -303,6 +343,7 @@ class _AtomContext:
 
     def __init__(self, r: _Reader, domain: Domain, scope: dict[str, str | None], action: str):
         self.r, self.domain, self.scope, self.action = r, domain, scope, action
+        self.flattened: set[tuple[str, str]] = set()  # (what, spec) already warned about
 
     def literals(self, node: Node, pos: list[Atom], neg: list[Atom], *, allow_wildcard: bool, timed: bool, what: str) -> None:
         r = self.r
@@ -342,7 +383,10 @@ class _AtomContext:
         if spec not in ("at start", "at end", "over all") or len(items) != 3:
             raise r.fail(lst, f"expected '(at start ...)', '(at end ...)' or '(over all ...)' in the {what} of {self.action!r}")
         if not timed:
-            raise r.fail(lst, f"'({spec} ...)' is only allowed in a :durative-action, not in {self.action!r}")
+            if (what, spec) not in self.flattened:
+                self.flattened.add((what, spec))
+                r.warn(lst, f"'({spec} ...)' in the {what} of the plain :action {self.action!r} has no meaning "
+                            "without a duration; flattened (its literals are read as plain ones)")
         self.literals(items[2], pos, neg, allow_wildcard=allow_wildcard, timed=False, what=what)
 
     def atom(self, lst: SList, *, allow_wildcard: bool, what: str) -> Atom:
@@ -430,7 +474,7 @@ def parse_problem(text: str, domain: Domain, filename: str = "<string>") -> Prob
             for node in body:
                 init_nodes.append(r.slist(node, "an initial fact '(predicate arg ...)'"))
         elif head == ":requirements":
-            pass
+            r.requirements(body)
         else:
             if len(body) != 1:
                 raise r.fail(sec, "expected exactly one goal formula in '(:goal ...)'")

@@ -7,8 +7,11 @@ tie-shortest skeleton also has the same length) and ``f = g + h`` with ``h`` an
 optional consistent lower bound (the goal-count heuristic, see
 :mod:`lgpjax.symbolic.heuristic`; ``h = 0`` gives plain BFS / Dijkstra). All
 states of one key are processed at once, vectorised over ``uint64[N, W]`` state
-words: applicability ``s & pre+ == pre+ and s & pre- == 0`` for every
-(state, action) pair, successors ``(s & ~del) | add``, de-duplication by sorting.
+words (in chunks of at most ``limits.CHECK_EVERY`` states): applicability
+``s & pre+ == pre+ and s & pre- == 0`` for every (state, action) pair, successors
+``(s & ~del) | add``, de-duplication by sorting. Between chunks the search checks its
+:class:`~lgpjax.symbolic.limits.SearchLimits` (time, memory of its own arrays) and
+reports progress.
 
 Every edge ``p -a-> c`` whose key ``key(p) + (c_a, c_a, 1)`` equals the key at which
 ``c`` is settled is optimal; these edges form the shortest-path DAG. Keeping the
@@ -37,6 +40,7 @@ from lgpjax.symbolic.errors import SymbolicError, UnreachableGoalError
 from lgpjax.symbolic.grounding import GroundedTask
 from lgpjax.symbolic.heuristic import _popcount64, max_goal_literals_per_action
 from lgpjax.symbolic.layout import BitLayout, make_layout
+from lgpjax.symbolic.limits import CHECK_EVERY, Budget, SearchLimits
 from lgpjax.symbolic.result import SearchResult
 from lgpjax.symbolic.symmetry import Canonicalizer, canonicalize, find_symmetry, symmetric_layout
 
@@ -100,6 +104,7 @@ def search(
     start: State | None = None,
     heuristic: bool = False,
     symmetry: bool | None = None,
+    limits: SearchLimits | None = None,
 ) -> SearchResult:
     """All tie-shortest skeletons from ``start`` (default: the task's initial state) to a goal state.
 
@@ -114,6 +119,8 @@ def search(
         same result, far fewer states when several objects share a start and a goal. None (default)
         uses it when the symmetry group has at least ``AUTO_SYMMETRY_MIN_ORDER`` elements (below
         that, unfolding the orbits back to real states costs more than it saves).
+      limits: time and memory limits and a progress callback (:class:`SearchLimits`); None: no
+        limits, no progress.
 
     Returns:
       The :class:`SearchResult`.
@@ -121,6 +128,7 @@ def search(
     Raises:
       UnreachableGoalError: no action sequence reaches the goal; names the goal facts that no
         action can make true when that is the reason.
+      SearchLimitError: a limit of ``limits`` was reached (the message says where the search was).
     """
     if mode not in ("bfs", "dijkstra"):
         raise SymbolicError(f"unknown search mode {mode!r}; expected 'bfs' or 'dijkstra'")
@@ -134,9 +142,10 @@ def search(
         sym = None
     canon = symmetric_layout(task, sym) if sym is not None else None
     layout = canon.layout if canon is not None else make_layout(task)
-    graph = _layered_search(task, layout, s0, step_costs, heuristic, canon)
+    budget = Budget(limits, task.problem.name, bin(task.goal_pos & ~s0).count("1"))
+    graph = _layered_search(task, layout, s0, step_costs, heuristic, canon, budget)
     parent, action, child = _prune_to_goals(graph.edges, graph.goal_nodes, graph.n_nodes)
-    count = _count_paths(parent, child, graph.goal_nodes, graph.n_nodes)
+    count = _count_paths(parent, child, graph.goal_nodes, graph.n_nodes, budget)
     result = SearchResult(
         task=task,
         mode=mode,
@@ -153,7 +162,7 @@ def search(
         symmetry_classes=sym.classes if sym is not None else (),
     )
     if canon is not None:
-        _unfold_orbits(result, graph, child, step_costs, canon)
+        _unfold_orbits(result, graph, child, step_costs, canon, budget)
     return result
 
 
@@ -171,7 +180,8 @@ class _Graph:
 
 
 def _layered_search(
-    task: GroundedTask, layout: BitLayout, s0: int, step_costs: list, heuristic: bool, canon: Canonicalizer | None
+    task: GroundedTask, layout: BitLayout, s0: int, step_costs: list, heuristic: bool, canon: Canonicalizer | None,
+    budget: Budget | None = None,
 ) -> _Graph:
     n_actions = task.n_actions
     distinct = sorted(set(step_costs))
@@ -198,8 +208,19 @@ def _layered_search(
     edges: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     buckets: dict[tuple, list] = {}
     heap: list[tuple] = []
+    budget = budget or Budget(None, task.problem.name, 0)
+    held = {"fixed": 0, "pending": 0, "pending_states": 0}  # bytes of kept arrays / pending successors
+
+    def account(sorted_nbytes: int) -> None:
+        budget.bytes = held["fixed"] + held["pending"] + sorted_nbytes
 
     def expand(states: np.ndarray, ids: np.ndarray, g: Number, n: int) -> None:
+        for lo in range(0, len(states), CHECK_EVERY):
+            expand_chunk(states[lo:lo + CHECK_EVERY], ids[lo:lo + CHECK_EVERY], g, n)
+            account(sorted_keys.nbytes)
+            budget.check("search", n + 1, n_nodes, held["pending_states"])
+
+    def expand_chunk(states: np.ndarray, ids: np.ndarray, g: Number, n: int) -> None:
         if n_actions == 0 or len(states) == 0:
             return
         i, a = np.nonzero(_applicable(layout, states))
@@ -227,7 +248,10 @@ def _layered_search(
                 if key not in buckets:
                     buckets[key] = []
                     heapq.heappush(heap, key)
-                buckets[key].append((s_sel[pick], p_sel[pick], a_sel[pick]))
+                part = (s_sel[pick], p_sel[pick], a_sel[pick])
+                held["pending"] += sum(x.nbytes for x in part)
+                held["pending_states"] += len(part[0])
+                buckets[key].append(part)
 
     goal_nodes = np.zeros(0, dtype=np.int64)
     final_key: tuple | None = None
@@ -239,6 +263,8 @@ def _layered_search(
     while heap and final_key is None:
         key = heapq.heappop(heap)
         parts = buckets.pop(key)
+        held["pending"] -= sum(x.nbytes for part in parts for x in part)
+        held["pending_states"] -= sum(len(part[0]) for part in parts)
         succ = np.concatenate([p[0] for p in parts]) if len(parts) > 1 else parts[0][0]
         par = np.concatenate([p[1] for p in parts]) if len(parts) > 1 else parts[0][1]
         act = np.concatenate([p[2] for p in parts]) if len(parts) > 1 else parts[0][2]
@@ -259,6 +285,10 @@ def _layered_search(
         g_blocks.append([key[1]] * len(uniq))
         n_blocks.append(np.full(len(uniq), key[2], dtype=np.int64))
         n_nodes += len(uniq)
+        # kept: the key block, the edges, the g list (8 bytes a pointer) and the n block
+        held["fixed"] += uniq.nbytes + par.nbytes + act.nbytes + inverse.nbytes + 16 * len(uniq)
+        account(sorted_keys.nbytes)
+        budget.check("search", int(key[2]), n_nodes, held["pending_states"])
         at_goal = _goal_mask(layout, new_states)
         if at_goal.any():
             final_key = key
@@ -282,7 +312,8 @@ def _layered_search(
 
 
 def _unfold_orbits(
-    result: SearchResult, graph: _Graph, child: np.ndarray, step_costs: list, canon: Canonicalizer
+    result: SearchResult, graph: _Graph, child: np.ndarray, step_costs: list, canon: Canonicalizer,
+    budget: Budget | None = None,
 ) -> None:
     """Replace the orbit DAG in ``result`` by the DAG of real states (needed to name skeletons).
 
@@ -322,6 +353,9 @@ def _unfold_orbits(
         frontier, frontier_ids, frontier_orbit = succ[first], new_ids, orbit[first]
         n_real += len(uniq)
         goal_nodes = new_ids
+        if budget is not None:
+            budget.bytes += sum(x.nbytes for x in (parents[-1], actions[-1], children[-1]))
+            budget.check("unfold", depth, n_real, len(frontier))
     empty = np.zeros(0, dtype=np.int64)
     object.__setattr__(result, "dag_parent", np.concatenate(parents).astype(np.int64) if parents else empty)
     object.__setattr__(result, "dag_action", np.concatenate(actions).astype(np.int64) if actions else empty)
@@ -354,7 +388,8 @@ def _prune_to_goals(edges, goal_nodes: np.ndarray, n_nodes: int):
     return tuple(np.concatenate([k[i] for k in kept]).astype(np.int64) for i in range(3))
 
 
-def _count_paths(parent: np.ndarray, child: np.ndarray, goal_nodes: np.ndarray, n_nodes: int) -> int:
+def _count_paths(parent: np.ndarray, child: np.ndarray, goal_nodes: np.ndarray, n_nodes: int,
+                 budget: Budget | None = None) -> int:
     """``N(c) = sum_{p -> c} N(p)`` in bucket order (parents always precede children), exact Python ints."""
     if len(parent) == 0:
         return 1 if len(goal_nodes) else 0
@@ -370,11 +405,13 @@ def _count_paths(parent: np.ndarray, child: np.ndarray, goal_nodes: np.ndarray, 
     ends = np.concatenate([boundaries, [len(c_sorted)]])
     p_list = p_sorted.tolist()
     c_list = c_sorted.tolist()
-    for s, e in zip(starts.tolist(), ends.tolist()):
+    for k, (s, e) in enumerate(zip(starts.tolist(), ends.tolist())):
         total = 0
         for j in range(s, e):
             total += paths[p_list[j]]
         paths[c_list[s]] = total
+        if budget is not None and k % CHECK_EVERY == CHECK_EVERY - 1:
+            budget.check("count", 0, n_nodes, 0)
     return int(sum(paths[goal_nodes].tolist()))
 
 

@@ -3,6 +3,12 @@
 Words are lower-cased (PDDL is case-insensitive); ``;`` starts a comment to the
 end of the line. Errors are :class:`PddlSyntaxError` naming the file, line and
 column and what was expected.
+
+Nesting is limited to :data:`MAX_DEPTH` levels: the reader itself uses an explicit
+stack, but every later stage (the domain reader, error messages, freeing the tree)
+walks the tree recursively, so a file of 10^5 ``(`` would otherwise cost seconds and
+hundreds of MB before failing. The check stops at the first ``(`` too deep, before
+reading further.
 """
 
 from __future__ import annotations
@@ -11,6 +17,11 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from lgpjax.symbolic.errors import PddlSyntaxError
+
+MAX_DEPTH = 64
+"""Deepest nesting of parentheses accepted. PDDL forms of this planner nest at most about
+8 levels (define > action > :precondition > and > not > atom, plus time specifiers); 64
+leaves room for generated files while keeping every recursive walk far from Python's limit."""
 
 
 @dataclass(frozen=True)
@@ -73,6 +84,11 @@ def read_sexpr(text: str, filename: str = "<string>") -> SList:
                 tok.column,
             )
         if tok.text == "(":
+            if len(stack) >= MAX_DEPTH:
+                raise PddlSyntaxError(
+                    f"parentheses nested deeper than {MAX_DEPTH} levels (PDDL needs far fewer; an unbalanced "
+                    f"or generated file?)", filename, tok.line, tok.column,
+                )
             stack.append(([], tok))
         elif tok.text == ")":
             if not stack:
