@@ -1,52 +1,48 @@
-"""Benchmarks of the batched JAX trajectory-NLP solver against the IPOPT baseline (issue 3, item 6).
+"""Benchmarks of the batched JAX trajectory-NLP solver against IPOPT (CasADi) measured in the same run.
 
-Subcommands::
+Subcommands (every one prints the hardware, its ratio against the baseline of the same run,
+and saves ``bench/results/nlp_<subcommand>_<date>.json`` with the exact command line)::
 
-    python bench/nlp.py single   [--seed S] [--repeats R] [--ipopt-repeats R]
-    python bench/nlp.py batch64  [--n 64] [--seed S] [--repeats R]
-    python bench/nlp.py gpu      [--n 4096] [--repeats R] [--ipopt-seconds-per-nlp S] [--dtype float32|float64]
-                                 [--block-size B] [--linear-solver scan|cyclic|lapack]
-    python bench/nlp.py all      (single, batch64, then gpu with its --n)
+    python bench/nlp.py single  [--humans static] [--repeats R]
+    python bench/nlp.py batch   [--n 64] [--humans static,window,moving] [--starts K] [--repeats R]
+    python bench/nlp.py cli     [--n 64] [--humans ...]
+    python bench/nlp.py compile [--n 64]
+    python bench/nlp.py warm    [--n 16] [--shift 10]
+    python bench/nlp.py ipopt-sample [--n 32]
+    python bench/nlp.py gpu     [--n 4096] [--configs float32:8:cyclic,float64:8:cyclic] [--repeats R]
 
-* ``single``: one NLP of T = 450 (16-action skeleton, 8 obstacles incl. 3 humans,
-  :func:`lgpjax.nlp.instances.single_benchmark_problem`); JAX end-to-end
-  ``solve_problems`` time (first call = compile + run, then the median of
-  ``--repeats`` calls) against IPOPT's solve time (median of ``--ipopt-repeats``,
-  the CasADi build timed separately). Target: >= 20x.
-* ``batch64``: 64 NLPs of mixed T in 60..450 (:func:`mixed_batch_problems`): one
-  ``solve_problems`` call (one padded batch, compacted) against IPOPT solving them one after the
-  other. Target: >= 100x IPOPT's sequential throughput.
-* ``gpu``: ``--n`` NLPs of T = 450 in one call of ``solver.solve_device`` on a prebuilt
-  device batch: compile time, median time after compile, NLPs/s, and a
-  memory-traffic model (bytes per solve, below) against the device's bandwidth.
-  Runs without CasADi; the IPOPT reference is ``--ipopt-seconds-per-nlp`` or the
-  IPOPT median of the latest ``bench/results/nlp_single*.json``.
-
-Every run prints JAX times, IPOPT times of the same run (when CasADi is present),
-the ratio, accuracy (cost gap %, violations), the hardware, and saves
-``bench/results/nlp_<subcommand>_<date>.json`` with the exact command line.
-
-Memory-traffic model (``gpu``): per Newton iteration and problem, the solver streams
-the banded Newton matrix (``S/b`` diagonal and off-diagonal blocks of ``(2b)^2``
-entries: written by the assembly, read and written by the Cholesky, read by the two
-substitutions: 5 passes), about 12 vectors of ``S x 2`` (iterate, gradient, step,
-candidates, multipliers, penalties) and, per line-search candidate, the ``S x M``
-obstacle distances (computed, read once). ``bytes/solve = iterations x itemsize x
-(5 * 2 (S/b)(2b)^2 + 12 * 2S + L (S M + 2S))``; the bandwidth bound of a batch is
-``N bytes/solve / bandwidth``. It is a lower-bound model (fused kernels could do
-better only by recomputation), good to a small factor.
+* ``single``: one NLP of T = 450 (a 25-action skeleton: 6 pick-and-place pairs and a final
+  move, three human discs; :func:`lgpjax.lgp.instances.single_benchmark_problem`), JAX
+  ``solve_problems`` warm median against IPOPT's solve time (median over repeats).
+* ``batch``: ``--n`` mixed NLPs (1-6 objects, T 70..450, 2-4 human discs of the given
+  kinds; :func:`~lgpjax.lgp.instances.mixed_batch_problems`), one ``solve_problems`` call
+  warm (median) against IPOPT solving them one by one (sum of solve times); accuracy:
+  cost gap to IPOPT over the pairs both solve (median / p95 / max), feasibility agreement.
+* ``cli``: the same problems through ``lgpjax nlp solve`` in two fresh processes (the
+  first fills the persistent compilation cache); the wall time of the second process
+  against IPOPT's summed solve time.
+* ``compile``: cold compile time of one bucket in a fresh process with the cache off,
+  and the number of compiled variants a solve of ``--n`` problems needs.
+* ``warm``: Newton steps of a cold solve against a re-solve from the elapsed time
+  (``--shift`` steps later, warm-started from the shifted solution).
+* ``ipopt-sample``: IPOPT verdicts on the first ``--n`` problems of the ``gpu`` instance
+  set, saved for the ``gpu`` run (which has no CasADi) to compare against.
+* ``gpu``: ``--n`` NLPs of T = 450 in one :func:`lgpjax.nlp.solver.solve_device` call per
+  configuration ``dtype:block_size:linear_solver``; compile time, median time, NLPs/s,
+  verdicts against the IPOPT sample, and a memory-traffic floor.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import glob
 import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -55,66 +51,59 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from lgpjax.nlp.instances import mixed_batch_problems, single_benchmark_problem, skeleton_problem  # noqa: E402
-
 RESULTS = ROOT / "bench" / "results"
-
-# Peak memory bandwidth by device name (bytes/s).
-BANDWIDTH = {"H200": 4.8e12, "H100": 3.35e12, "A100": 2.0e12}
+BANDWIDTH = {"H200": 4.8e12, "H100": 3.35e12, "A100": 2.0e12}  # bytes/s, datasheet
 
 
 def hardware() -> dict:
     import jax
 
     devices = jax.devices()
-    return {
-        "processor": platform.processor() or platform.machine(),
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "jax_devices": [str(d) for d in devices],
-        "device_kind": devices[0].device_kind if devices else None,
-    }
-
-
-def ipopt_available() -> bool:
+    cpu = platform.processor() or platform.machine()
     try:
-        import casadi  # noqa: F401
-    except ImportError:
-        return False
-    return True
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+            "jax": jax.__version__, "devices": [str(d) for d in devices],
+            "device_kind": devices[0].device_kind if devices else None}
 
 
-def _median(xs):
+def _print_hardware(hw: dict) -> None:
+    print(f"hardware: {hw['cpu']}, {hw['cpu_count']} CPUs; jax {hw['jax']} on {hw['devices']}")
+
+
+def save(name: str, record: dict) -> Path:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    path = RESULTS / f"nlp_{name}_{stamp}.json"
+    record = {"command": " ".join(["python", *sys.argv]), "date": stamp, **record}
+    path.write_text(json.dumps(record, indent=1, default=float) + "\n")
+    print(f"saved {path.relative_to(ROOT)}")
+    return path
+
+
+def _kinds(text: str) -> tuple[str, ...]:
+    return tuple(k for k in text.split(",") if k)
+
+
+def _median(xs) -> float:
     return float(statistics.median(xs))
 
 
-def time_jax_solve_problems(problems, options, repeats: int):
-    """First call (compile + run) and the median of ``repeats`` further calls of ``solve_problems``."""
-    from lgpjax.nlp.solver import solve_problems
-
+def _timed(fn, repeats: int):
     start = time.perf_counter()
-    solutions = solve_problems(problems, options)
+    out = fn()
     first = time.perf_counter() - start
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
-        solutions = solve_problems(problems, options)
+        out = fn()
         times.append(time.perf_counter() - start)
-    return solutions, first, times
-
-
-def accuracy(jax_solutions, ipopt_solutions) -> dict:
-    gaps = [100.0 * (j.cost - i.cost) / abs(i.cost) for j, i in zip(jax_solutions, ipopt_solutions)]
-    return {
-        "cost_gap_percent": {"median": _median(gaps), "min": min(gaps), "max": max(gaps)},
-        "n_jax_worse_than_1_percent": sum(g > 1.0 for g in gaps),
-        "feasibility_agrees": sum(j.feasible == i.feasible for j, i in zip(jax_solutions, ipopt_solutions)),
-        "jax_max_violation": max(j.max_violation for j in jax_solutions),
-        "ipopt_max_violation": max(i.max_violation for i in ipopt_solutions),
-        "per_problem_gap_percent": gaps,
-    }
+    return out, first, times
 
 
 def _statuses(solutions) -> dict:
@@ -124,250 +113,312 @@ def _statuses(solutions) -> dict:
     return out
 
 
-def save(name: str, record: dict) -> Path:
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    path = RESULTS / f"nlp_{name}_{stamp}.json"
-    record = {"command": " ".join([sys.executable, *sys.argv]), "date": stamp, **record}
-    path.write_text(json.dumps(record, indent=2) + "\n")
-    print(f"saved {path.relative_to(ROOT)}")
-    return path
+def accuracy(jax_solutions, ipopt_solutions) -> dict:
+    """Cost gap (%) over the pairs both solve feasibly, feasibility agreement, false infeasibility."""
+    gaps = [100.0 * (j.cost - i.cost) / abs(i.cost) for j, i in zip(jax_solutions, ipopt_solutions)
+            if j.feasible and i.feasible]
+    return {
+        "pairs": len(gaps),
+        "gap_median_percent": float(np.median(gaps)) if gaps else None,
+        "gap_p95_percent": float(np.percentile(gaps, 95)) if gaps else None,
+        "gap_max_percent": float(np.max(gaps)) if gaps else None,
+        "feasible_jax": sum(j.feasible for j in jax_solutions),
+        "feasible_ipopt": sum(i.feasible for i in ipopt_solutions),
+        "infeasible_where_ipopt_feasible": sum(i.feasible and not j.feasible for j, i in zip(jax_solutions, ipopt_solutions)),
+        "max_violation_jax": max(j.max_violation for j in jax_solutions),
+    }
 
 
-def _print_hardware(hw: dict) -> None:
-    print(f"hardware: {hw['processor']}, {hw['cpu_count']} CPUs, jax {hw['jax']} devices {hw['jax_devices']}")
+def _print_accuracy(acc: dict) -> None:
+    if acc["pairs"]:
+        print(f"  accuracy: cost gap to IPOPT median {acc['gap_median_percent']:+.3f}%, p95 {acc['gap_p95_percent']:+.3f}%, "
+              f"max {acc['gap_max_percent']:+.2f}% over {acc['pairs']} pairs; feasible jax {acc['feasible_jax']} / "
+              f"ipopt {acc['feasible_ipopt']}; jax infeasible where IPOPT is feasible: "
+              f"{acc['infeasible_where_ipopt_feasible']}; max violation {acc['max_violation_jax']:.1e} m")
 
 
-# -- single ---------------------------------------------------------------------------------
+def _ipopt(problems):
+    from lgpjax.nlp.ipopt import solve_problems_ipopt
+
+    start = time.perf_counter()
+    solutions = solve_problems_ipopt(problems)
+    return solutions, sum(s.time_s for s in solutions), time.perf_counter() - start
+
+
+# -- single / batch ----------------------------------------------------------------------------
 
 
 def run_single(args) -> dict:
-    from lgpjax.nlp.solver import SolverOptions
+    from lgpjax.lgp.instances import single_benchmark_problem
+    from lgpjax.nlp import SolverOptions, solve_problems
+    from lgpjax.nlp.ipopt import IpoptNLP
 
-    problem = single_benchmark_problem(args.seed)
-    options = SolverOptions()
     hw = hardware()
     _print_hardware(hw)
-    print(f"single: T={problem.T}, {len(problem.waypoints)} waypoints, {len(problem.obstacles)} obstacles")
-    (jax_solution,), first, times = time_jax_solve_problems([problem], options, args.repeats)
-    jax_median = _median(times)
-    print(f"  jax   : first call {first:.3f} s (compile ~{first - jax_median:.3f} s), "
-          f"median {jax_median * 1e3:.2f} ms over {len(times)}; {jax_solution.status}, cost {jax_solution.cost:.4f}, "
-          f"viol {jax_solution.max_violation:.1e}, {jax_solution.iterations} iterations")
-    record = {
-        "problem": {"id": problem.id, "T": problem.T, "waypoints": len(problem.waypoints), "obstacles": len(problem.obstacles)},
-        "hardware": hw,
-        "jax": {"first_call_s": first, "compile_s_estimate": first - jax_median, "median_s": jax_median, "times_s": times,
-                "status": jax_solution.status, "cost": jax_solution.cost, "max_violation": jax_solution.max_violation,
-                "iterations": jax_solution.iterations},
-    }
-    if ipopt_available():
-        from lgpjax.nlp.ipopt import IpoptNLP, IpoptOptions
-
-        nlp = IpoptNLP(problem, IpoptOptions())
-        runs = [nlp.solve() for _ in range(args.ipopt_repeats)]
-        ipopt_times = [r.time_s for r in runs]
-        ip = runs[-1]
-        ipopt_median = _median(ipopt_times)
-        ratio = ipopt_median / jax_median
-        acc = accuracy([jax_solution], [ip])
-        print(f"  ipopt : build {nlp.build_time_s:.3f} s, solve median {ipopt_median:.3f} s over {len(runs)}; "
-              f"{ip.status}, cost {ip.cost:.4f}, viol {ip.max_violation:.1e}, {ip.iterations} iterations")
-        print(f"  ratio : IPOPT / JAX = {ratio:.1f}x (target >= 20x); cost gap {acc['cost_gap_percent']['median']:+.3f}%")
-        record["ipopt"] = {"options": IpoptOptions().__dict__, "build_s": nlp.build_time_s, "median_s": ipopt_median,
-                           "times_s": ipopt_times, "status": ip.status, "cost": ip.cost,
-                           "max_violation": ip.max_violation, "iterations": ip.iterations}
-        record["ratio_ipopt_over_jax"] = ratio
-        record["accuracy"] = acc
-    else:
-        print("  ipopt : CasADi not installed, no IPOPT run")
-    save("single", record)
-    return record
+    problem = single_benchmark_problem(args.seed, _kinds(args.humans))
+    options = SolverOptions(starts=args.starts)
+    print(f"single: T={problem.T}, {len(problem.waypoints)} waypoints, {len(problem.obstacles)} discs ({args.humans})")
+    (sol,), first, times = _timed(lambda: solve_problems([problem], options), args.repeats)
+    jax_s = _median(times)
+    nlp = IpoptNLP(problem)
+    runs = [nlp.solve() for _ in range(args.ipopt_repeats)]
+    ipopt_s = _median([r.time_s for r in runs])
+    ratio = ipopt_s / jax_s
+    acc = accuracy([sol], [runs[-1]])
+    print(f"  jax   : first call {first:.2f} s, median {jax_s * 1e3:.1f} ms; {sol.status}, cost {sol.cost:.2f}, "
+          f"{sol.iterations} Newton steps")
+    print(f"  ipopt : median {ipopt_s * 1e3:.1f} ms; {runs[-1].status}, cost {runs[-1].cost:.2f}, {runs[-1].iterations} iterations")
+    print(f"  ratio : IPOPT / JAX = {ratio:.1f}x (target >= 20x)")
+    _print_accuracy(acc)
+    return save("single", {"hardware": hw, "humans": args.humans, "T": problem.T, "jax_first_s": first,
+                           "jax_median_s": jax_s, "jax_times_s": times, "jax_iterations": sol.iterations,
+                           "ipopt_median_s": ipopt_s, "ipopt_iterations": runs[-1].iterations, "ratio": ratio,
+                           "accuracy": acc})
 
 
-# -- batch64 --------------------------------------------------------------------------------
+def run_batch(args) -> dict:
+    from lgpjax.lgp.instances import mixed_batch_problems
+    from lgpjax.nlp import SolverOptions, solve_problems
 
-
-def run_batch64(args) -> dict:
-    from lgpjax.nlp.solver import SolverOptions
-
-    problems = mixed_batch_problems(args.n, seed=args.seed)
-    options = SolverOptions()
     hw = hardware()
     _print_hardware(hw)
+    problems = mixed_batch_problems(args.n, args.seed, _kinds(args.humans))
     Ts = [p.T for p in problems]
-    print(f"batch64: {len(problems)} NLPs, T {min(Ts)}..{max(Ts)} (sum {sum(Ts)})")
-    jax_solutions, first, times = time_jax_solve_problems(problems, options, args.repeats)
-    jax_median = _median(times)
-    print(f"  jax   : first call {first:.2f} s (compile ~{first - jax_median:.2f} s, one bucket, compacted sizes), "
-          f"median {jax_median:.3f} s over {len(times)} -> {len(problems) / jax_median:.1f} NLPs/s; "
-          f"statuses {_statuses(jax_solutions)}")
-    record = {
-        "problems": {"n": len(problems), "T": Ts},
-        "hardware": hw,
-        "jax": {"first_call_s": first, "compile_s_estimate": first - jax_median, "median_s": jax_median, "times_s": times,
-                "statuses": _statuses(jax_solutions), "max_violation": max(s.max_violation for s in jax_solutions)},
-    }
-    if ipopt_available():
-        from lgpjax.nlp.ipopt import IpoptNLP, IpoptOptions
-
-        build = 0.0
-        ipopt_solutions = []
-        for p in problems:
-            nlp = IpoptNLP(p, IpoptOptions())
-            build += nlp.build_time_s
-            ipopt_solutions.append(nlp.solve())
-        solve_total = sum(s.time_s for s in ipopt_solutions)
-        ratio = solve_total / jax_median
-        acc = accuracy(jax_solutions, ipopt_solutions)
-        print(f"  ipopt : sequential solve {solve_total:.2f} s (+ build {build:.2f} s) -> "
-              f"{len(problems) / solve_total:.1f} NLPs/s; statuses {_statuses(ipopt_solutions)}")
-        print(f"  ratio : IPOPT sequential / JAX batched = {ratio:.1f}x (target >= 100x)")
-        g = acc["cost_gap_percent"]
-        print(f"  accuracy: cost gap median {g['median']:+.3f}% (min {g['min']:+.2f}%, max {g['max']:+.2f}%), "
-              f"{acc['n_jax_worse_than_1_percent']} worse than +1%; feasibility agrees {acc['feasibility_agrees']}/{len(problems)}; "
-              f"max violation jax {acc['jax_max_violation']:.1e} ipopt {acc['ipopt_max_violation']:.1e}")
-        record["ipopt"] = {"options": IpoptOptions().__dict__, "solve_total_s": solve_total, "build_total_s": build,
-                           "statuses": _statuses(ipopt_solutions)}
-        record["ratio_ipopt_over_jax"] = ratio
-        record["accuracy"] = acc
-    else:
-        print("  ipopt : CasADi not installed, no IPOPT run")
-    save("batch64", record)
-    return record
+    print(f"batch: {len(problems)} NLPs, T {min(Ts)}..{max(Ts)}, {args.humans} human discs, starts {args.starts}")
+    options = SolverOptions(starts=args.starts)
+    sols, first, times = _timed(lambda: solve_problems(problems, options), args.repeats)
+    jax_s = _median(times)
+    ipopt_sols, ipopt_sum, _ = _ipopt(problems)
+    ratio = ipopt_sum / jax_s
+    acc = accuracy(sols, ipopt_sols)
+    steps = [s.iterations for s in sols]
+    print(f"  jax   : first call {first:.1f} s, warm median {jax_s:.3f} s ({len(problems) / jax_s:.1f} NLPs/s); "
+          f"Newton steps median {np.median(steps):.0f}, max {max(steps)}; {_statuses(sols)}")
+    print(f"  ipopt : one by one, summed solve time {ipopt_sum:.2f} s; iterations median "
+          f"{np.median([s.iterations for s in ipopt_sols]):.0f}; {_statuses(ipopt_sols)}")
+    print(f"  ratio : IPOPT summed / JAX warm = {ratio:.1f}x (target >= 30x)")
+    _print_accuracy(acc)
+    return save("batch", {"hardware": hw, "n": args.n, "humans": args.humans, "starts": args.starts, "T": Ts,
+                          "jax_first_s": first, "jax_median_s": jax_s, "jax_times_s": times, "jax_newton_steps": steps,
+                          "ipopt_sum_s": ipopt_sum, "ratio": ratio, "accuracy": acc, "jax_statuses": _statuses(sols)})
 
 
-# -- gpu ------------------------------------------------------------------------------------
+# -- cli / compile -------------------------------------------------------------------------------
 
 
-def bytes_per_iteration(S: int, M: int, block: int, itemsize: int, line_search: int) -> float:
-    """The memory-traffic model of the module docstring, per Newton iteration and problem."""
-    matrix = 5 * 2 * (S / block) * (2 * block) ** 2
-    vectors = 12 * 2 * S
-    search = line_search * (S * M + 2 * S)
-    return itemsize * (matrix + vectors + search)
+def _lgpjax(*argv, env=None) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "lgpjax", *argv], check=True, env=env, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
 
 
-def _ipopt_reference(args) -> tuple[float | None, str]:
-    if args.ipopt_seconds_per_nlp is not None:
-        return args.ipopt_seconds_per_nlp, "--ipopt-seconds-per-nlp"
-    files = sorted(glob.glob(str(RESULTS / "nlp_single*.json")), key=os.path.getmtime)
-    for path in reversed(files):
-        record = json.loads(Path(path).read_text())
-        if "ipopt" in record:
-            return float(record["ipopt"]["median_s"]), os.path.relpath(path, ROOT)
-    return None, "none"
+def run_cli(args) -> dict:
+    from lgpjax.lgp.instances import mixed_batch_problems
+    from lgpjax.nlp.io import write_problems
+
+    hw = hardware()
+    _print_hardware(hw)
+    problems = mixed_batch_problems(args.n, args.seed, _kinds(args.humans))
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "LGPJAX_CACHE": str(Path(tmp) / "cache")}
+        path = Path(tmp) / "p.jsonl"
+        write_problems(path, problems)
+        first = _lgpjax("nlp", "solve", str(path), "--out", str(Path(tmp) / "s1.jsonl"), env=env)
+        second = _lgpjax("nlp", "solve", str(path), "--out", str(Path(tmp) / "s2.jsonl"), env=env)
+        import_only = min(_timed(lambda: subprocess.run([sys.executable, "-c", "import jax; jax.numpy.zeros(1)"],
+                                                        check=True), 2)[2])
+    _, ipopt_sum, _ = _ipopt(problems)
+    ratio = ipopt_sum / second
+    print(f"cli: {args.n} NLPs ({args.humans}); first process {first:.1f} s (fills the compilation cache), "
+          f"second {second:.2f} s (of it: python + jax import {import_only:.2f} s)")
+    print(f"  ipopt summed solve time {ipopt_sum:.2f} s; ratio IPOPT / second process = {ratio:.1f}x (target >= 10x)")
+    return save("cli", {"hardware": hw, "n": args.n, "humans": args.humans, "first_process_s": first,
+                        "second_process_s": second, "jax_import_s": import_only, "ipopt_sum_s": ipopt_sum, "ratio": ratio})
+
+
+_COMPILE_SNIPPET = r"""
+import json, sys, time
+from lgpjax.lgp.instances import mixed_batch_problems
+from lgpjax.nlp import SolverOptions, solve_problems, bucket_for
+from lgpjax.nlp.solver import compiled_variants
+n = int(sys.argv[1])
+problems = mixed_batch_problems(n, 0, ("static", "window", "moving"))
+one = [problems[0]]
+bucket = bucket_for(problems)
+t = time.perf_counter(); solve_problems(one, SolverOptions(), bucket=bucket, batch_size=1); single = time.perf_counter() - t
+t = time.perf_counter(); solve_problems(problems, SolverOptions(), bucket=bucket); batch = time.perf_counter() - t
+print(json.dumps({"single_bucket_first_call_s": single, "batch_first_call_s": batch, "compiled_variants": compiled_variants(),
+                  "bucket": list(bucket)}))
+"""
+
+
+def run_compile(args) -> dict:
+    hw = hardware()
+    _print_hardware(hw)
+    env = {**os.environ, "LGPJAX_COMPILE_CACHE": "0"}
+    out = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET, str(args.n)], check=True, env=env,
+                         capture_output=True, text=True).stdout.strip().splitlines()[-1]
+    record = json.loads(out)
+    print(f"compile (cache off, fresh process): one problem of bucket {record['bucket']}: first call "
+          f"{record['single_bucket_first_call_s']:.1f} s (compile + solve; target <= 5 s); then {args.n} problems "
+          f"(compacted widths): {record['batch_first_call_s']:.1f} s; {record['compiled_variants']} compiled variants")
+    return save("compile", {"hardware": hw, "n": args.n, **record})
+
+
+# -- warm starts --------------------------------------------------------------------------------
+
+
+def shifted_problem(problem, solution, shift: int):
+    """``problem`` re-posed ``shift`` steps later from its solution (x0 = x_shift, x_prev = x_{shift-1}), warm-started."""
+    from dataclasses import replace
+
+    from lgpjax.nlp.problem import Obstacle, Waypoint
+    from lgpjax.nlp.warm import shifted_warm_start
+
+    T = problem.T - shift
+    waypoints = []
+    for w in problem.waypoints:
+        if w.last - shift < 1:
+            continue
+        waypoints.append(Waypoint(max(1, w.t - shift), w.center, w.radius, None if w.t_end is None else w.t_end - shift))
+    obstacles = []
+    for o in problem.obstacles:
+        window = None if o.window is None else (max(0, o.window[0] - shift), o.window[1] - shift)
+        if window is not None and window[1] < 0:
+            continue
+        centers = None if o.centers is None else np.asarray(o.centers)[shift:]
+        obstacles.append(Obstacle(o.center, o.radius, window, centers, o.name))
+    init, mult = shifted_warm_start(solution, shift, T)
+    traj = solution.trajectory
+    return replace(problem, id=problem.id + f"+{shift}", x0=tuple(traj[shift]), x_prev=tuple(traj[shift - 1]), T=T,
+                   waypoints=tuple(waypoints), obstacles=tuple(obstacles), init=init, init_multipliers=mult)
+
+
+def run_warm(args) -> dict:
+    from lgpjax.lgp.instances import mixed_batch_problems
+    from lgpjax.nlp import SolverOptions, solve_problems
+
+    hw = hardware()
+    _print_hardware(hw)
+    problems = mixed_batch_problems(args.n, args.seed, _kinds(args.humans))
+    cold = solve_problems(problems, SolverOptions())
+    shifted = [shifted_problem(p, s, args.shift) for p, s in zip(problems, cold) if s.feasible and p.T > args.shift + 5]
+    resolved = solve_problems(shifted, SolverOptions())
+    recold = solve_problems([replace_init(p) for p in shifted], SolverOptions())
+    ratios = [w.iterations / max(c.iterations, 1) for w, c in zip(resolved, recold)]
+    steps_cold = [s.iterations for s in recold]
+    steps_warm = [s.iterations for s in resolved]
+    print(f"warm: {len(shifted)} problems re-solved {args.shift} steps later; Newton steps cold (same shifted problem, "
+          f"default start) median {np.median(steps_cold):.0f}, warm median {np.median(steps_warm):.0f}; "
+          f"warm / cold median {np.median(ratios):.2f}, max {max(ratios):.2f} (target <= 1/3); "
+          f"warm feasible {sum(s.feasible for s in resolved)}/{len(resolved)}")
+    return save("warm", {"hardware": hw, "n": len(shifted), "shift": args.shift, "cold_steps": steps_cold,
+                         "warm_steps": steps_warm, "ratio_median": float(np.median(ratios)), "ratio_max": max(ratios)})
+
+
+def replace_init(problem):
+    from dataclasses import replace
+
+    return replace(problem, init=None, init_multipliers=None)
+
+
+# -- gpu -----------------------------------------------------------------------------------------
+
+
+def gpu_instances(n: int, seed: int, kinds):
+    """``n`` NLPs of T = 450 (seeds ``seed .. seed + n - 1`` of the single benchmark problem)."""
+    from lgpjax.lgp.instances import single_benchmark_problem
+
+    return [single_benchmark_problem(seed + k, kinds) for k in range(n)]
+
+
+def run_ipopt_sample(args) -> dict:
+    problems = gpu_instances(args.n, args.seed, _kinds(args.humans))
+    sols, total, _ = _ipopt(problems)
+    print(f"ipopt-sample: {args.n} NLPs of T=450, feasible {sum(s.feasible for s in sols)}, summed solve {total:.1f} s")
+    return save("ipopt_sample", {"hardware": hardware(), "n": args.n, "seed": args.seed, "humans": args.humans,
+                                 "verdicts": {s.id: bool(s.feasible) for s in sols},
+                                 "costs": {s.id: s.cost for s in sols}, "ipopt_sum_s": total})
+
+
+def _latest(prefix: str) -> dict | None:
+    files = sorted(RESULTS.glob(f"{prefix}_*.json"))
+    return json.loads(files[-1].read_text()) if files else None
 
 
 def run_gpu(args) -> dict:
     import jax
 
-    from lgpjax.nlp import solver
-    from lgpjax.nlp.batch import build_batch
+    from lgpjax.nlp import SolverOptions
+    from lgpjax.nlp.batch import build_batch, to_device
+    from lgpjax.nlp.solver import STATUS_NAMES, solve_device
 
     hw = hardware()
     _print_hardware(hw)
-    options = solver.SolverOptions(dtype=args.dtype, block_size=args.block_size, linear_solver=args.linear_solver)
     start = time.perf_counter()
-    rng = np.random.default_rng(args.seed)
-    problems = [
-        skeleton_problem(rng, n_actions=16, T=450, n_humans=3, humans_on_route=1, problem_id=f"gpu-{k}")
-        for k in range(args.n)
-    ]
-    batch = build_batch(problems, step_multiple=options.step_multiple)
-    host_s = time.perf_counter() - start
-    S, K, M = batch.init.shape[-2], len(problems[0].waypoints), max(len(p.obstacles) for p in problems)
-    print(f"gpu: {args.n} NLPs of T=450 (padded steps {S}), dtype {args.dtype}, block {args.block_size}, "
-          f"{args.linear_solver}; "
-          f"host instance + batch build {host_s:.2f} s")
-    with jax.enable_x64(args.dtype == "float64"):
-        device_batch = solver.to_device(batch, args.dtype)
-        jax.block_until_ready(device_batch)
-
-        def call():
-            out = solver.solve_device(device_batch, options)
-            return jax.block_until_ready(out)
-
-        start = time.perf_counter()
-        out = call()
-        first = time.perf_counter() - start
-        times = []
-        for _ in range(args.repeats):
-            start = time.perf_counter()
-            out = call()
-            times.append(time.perf_counter() - start)
-    median = _median(times)
-    out = jax.device_get(out)
-    iterations = int(np.max(out.iterations))  # the batch runs until its slowest member
-    itemsize = 8 if args.dtype == "float64" else 4
-    per_solve = iterations * bytes_per_iteration(S, M, args.block_size, itemsize, options.line_search_steps)
-    kind = hw["device_kind"] or ""
-    bandwidth = next((bw for name, bw in BANDWIDTH.items() if name in kind.upper()), None)
-    bound = args.n * per_solve / bandwidth if bandwidth else None
-    statuses = {name: int(np.sum(out.status == i)) for i, name in enumerate(solver.STATUS_NAMES)}
-    print(f"  jax   : compile + first run {first:.2f} s (compile ~{first - median:.2f} s); "
-          f"median {median:.4f} s over {len(times)} -> {args.n / median:.0f} NLPs/s (target: 4096 in <= 0.25 s)")
-    print(f"  solver: {iterations} Newton iterations (max over batch, median {int(np.median(out.iterations))}); "
-          f"statuses {statuses}; feasible {int(np.sum(out.feasible))}/{args.n}; max violation {float(np.max(out.max_violation)):.1e}")
-    print(f"  memory: model {per_solve / 1e6:.2f} MB/solve, {args.n * per_solve / 1e9:.2f} GB per batch; "
-          + (f"bandwidth {bandwidth / 1e12:.2f} TB/s -> bound {bound * 1e3:.2f} ms, measured / bound = {median / bound:.1f}x"
-             if bandwidth else f"device {kind!r} has no known bandwidth"))
-    ipopt_s, source = _ipopt_reference(args)
-    record = {
-        "n": args.n, "T": 450, "padded_steps": S, "waypoints": K, "obstacles": M, "dtype": args.dtype,
-        "block_size": args.block_size, "linear_solver": args.linear_solver, "hardware": hw, "host_build_s": host_s,
-        "jax": {"first_call_s": first, "compile_s_estimate": first - median, "median_s": median, "times_s": times,
-                "nlps_per_s": args.n / median, "iterations_max": iterations, "statuses": statuses,
-                "feasible": int(np.sum(out.feasible)), "max_violation": float(np.max(out.max_violation))},
-        "memory_model": {"bytes_per_solve": per_solve, "bandwidth_bytes_per_s": bandwidth, "bound_s": bound,
-                         "measured_over_bound": (median / bound) if bound else None},
-        "ipopt_reference": {"seconds_per_nlp": ipopt_s, "source": source},
-    }
-    if ipopt_s:
-        ratio = args.n * ipopt_s / median
-        print(f"  ratio : IPOPT {ipopt_s:.3f} s/NLP ({source}) x {args.n} sequential / JAX = {ratio:.0f}x")
-        record["ratio_ipopt_sequential_over_jax"] = ratio
-    save("gpu", record)
-    return record
+    base = gpu_instances(min(args.n, args.distinct), args.seed, _kinds(args.humans))
+    host_batch = build_batch(base)
+    reps = -(-args.n // len(base))
+    host_batch = type(host_batch)(*(np.concatenate([a] * reps)[: args.n] for a in host_batch))
+    print(f"gpu: {args.n} NLPs of T=450 ({len(base)} distinct), bucket {tuple(host_batch.bucket)}; "
+          f"host build {time.perf_counter() - start:.1f} s")
+    sample = _latest("nlp_ipopt_sample")
+    rows = []
+    for config in args.configs.split(","):
+        dtype, block, solver_name = config.split(":")
+        options = SolverOptions(dtype=dtype, block_size=int(block), linear_solver=solver_name)
+        with jax.enable_x64(dtype == "float64"):
+            batch = jax.block_until_ready(to_device(host_batch, dtype))
+            out, first, times = _timed(lambda: jax.block_until_ready(solve_device(batch, options)), args.repeats)
+            out = jax.device_get(out)
+        median = _median(times)
+        statuses = {name: int(np.sum(out.status == i)) for i, name in enumerate(STATUS_NAMES)}
+        agree = None
+        if sample and sample.get("seed") == args.seed:
+            ids = [p.id for p in base]
+            jax_v = {ids[k]: bool(out.feasible[k]) for k in range(len(base))}
+            common = [i for i in sample["verdicts"] if i in jax_v]
+            agree = {"n": len(common), "ipopt_feasible": sum(sample["verdicts"][i] for i in common),
+                     "jax_feasible": sum(jax_v[i] for i in common),
+                     "jax_infeasible_where_ipopt_feasible": sum(sample["verdicts"][i] and not jax_v[i] for i in common)}
+        steps = int(np.max(out.iterations))
+        itemsize = 8 if dtype == "float64" else 4
+        S, M = host_batch.init.shape[1], host_batch.obs_mask.shape[1] + host_batch.mov_mask.shape[1]
+        bytes_solve = steps * itemsize * (2 * 2 * S * (1 + 2 + 3) + 2 * S * M * 2)  # model: iterate + bands read twice + disc data
+        kind = (hw["device_kind"] or "").upper()
+        bandwidth = next((bw for name, bw in BANDWIDTH.items() if name in kind), None)
+        floor = args.n * bytes_solve / bandwidth if bandwidth else None
+        row = {"config": config, "first_call_s": first, "median_s": median, "times_s": times,
+               "nlps_per_s": args.n / median, "newton_steps_max": steps,
+               "newton_steps_median": float(np.median(out.iterations)), "statuses": statuses,
+               "feasible": int(np.sum(out.feasible)), "ipopt_sample": agree, "memory_floor_s": floor}
+        rows.append(row)
+        print(f"  {config:>22}: first {first:6.2f} s, median {median:7.4f} s, {args.n / median:8.0f} NLPs/s, "
+              f"steps max {steps} median {row['newton_steps_median']:.0f}, feasible {row['feasible']}/{args.n}, "
+              f"{statuses}" + (f"; vs IPOPT sample {agree}" if agree else ""))
+    return save("gpu", {"hardware": hw, "n": args.n, "distinct": len(base), "humans": args.humans, "rows": rows})
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    single = sub.add_parser("single", help="one NLP of T=450 vs IPOPT")
-    batch = sub.add_parser("batch64", help="64 NLPs of mixed T vs IPOPT sequential")
-    gpu = sub.add_parser("gpu", help="N NLPs of T=450 in one call (GPU)")
-    every = sub.add_parser("all", help="single, batch64, gpu")
-    for p in (single, batch, gpu, every):
+    commands = {name: sub.add_parser(name) for name in ("single", "batch", "cli", "compile", "warm", "ipopt-sample", "gpu")}
+    defaults_n = {"single": 1, "batch": 64, "cli": 64, "compile": 64, "warm": 16, "ipopt-sample": 32, "gpu": 4096}
+    for name, p in commands.items():
         p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--repeats", type=int, default=None, help="timed JAX repeats after the first call")
-    for p in (single, every):
-        p.add_argument("--ipopt-repeats", type=int, default=5)
-    for p in (batch, every):
-        p.add_argument("--batch-n", dest="batch_n", type=int, default=64, help="batch64: number of NLPs")
-    for p in (gpu, every):
-        p.add_argument("--n", type=int, default=4096, help="gpu: number of NLPs")
-        p.add_argument("--dtype", choices=("float32", "float64"), default="float32")
-        p.add_argument("--block-size", type=int, default=8)
-        p.add_argument("--linear-solver", choices=("scan", "cyclic", "lapack"), default="scan",
-                       help="banded solve: sequential block Cholesky or cyclic reduction")
-        p.add_argument("--ipopt-seconds-per-nlp", type=float, default=None)
-    batch.add_argument("--n", dest="batch_n", type=int, default=64, help="number of NLPs")
+        p.add_argument("--n", type=int, default=defaults_n[name])
+        p.add_argument("--humans", default="static" if name in ("single", "gpu", "ipopt-sample") else "static,window,moving")
+        p.add_argument("--repeats", type=int, default=5)
+        p.add_argument("--starts", type=int, default=1)
+    commands["single"].add_argument("--ipopt-repeats", type=int, default=5)
+    commands["warm"].add_argument("--shift", type=int, default=10)
+    commands["gpu"].add_argument("--configs", default="float32:8:cyclic,float64:8:cyclic",
+                                 help="comma-separated dtype:block_size:linear_solver")
+    commands["gpu"].add_argument("--distinct", type=int, default=1024, help="distinct instances (tiled to --n)")
     args = parser.parse_args(argv)
-
-    def with_repeats(default):
-        ns = argparse.Namespace(**vars(args))
-        ns.repeats = args.repeats if args.repeats is not None else default
-        return ns
-
-    if args.command in ("single", "all"):
-        run_single(with_repeats(10))
-    if args.command in ("batch64", "all"):
-        ns = with_repeats(5)
-        ns.n = args.batch_n
-        run_batch64(ns)
-    if args.command in ("gpu", "all"):
-        run_gpu(with_repeats(5))
+    run = {"single": run_single, "batch": run_batch, "cli": run_cli, "compile": run_compile, "warm": run_warm,
+           "ipopt-sample": run_ipopt_sample, "gpu": run_gpu}[args.command]
+    run(args)
     return 0
 
 

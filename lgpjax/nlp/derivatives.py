@@ -55,31 +55,63 @@ Array = jax.Array
 
 
 class DiscPlanes(NamedTuple):
-    """Discs of one problem laid out as ``[M + Mm, S + 1]`` planes (steps are the minor axis).
+    """The discs of one problem, static ones by their centre and moving ones by their path.
 
     Attributes:
-      cx, cy: centre coordinates at steps ``0..S``.
-      reach: ``r_i + rho`` (``[M + Mm, 1]``): the distance at which the robot touches disc i.
-      present: bool, disc i exists at step t.
+      static_cx, static_cy: ``[M]`` centres of the static discs.
+      moving_cx, moving_cy: ``[Mm, S + 1]`` centres of the moving discs at steps ``0..S``.
+      reach: ``[M + Mm]`` ``r_i + rho`` (static first): the distance at which the robot touches disc i.
+      t_from, t_to: ``[M + Mm]`` inclusive step window; mask: ``[M + Mm]`` bool, a real disc.
+      steps: ``[S + 1]`` the step numbers ``0..S``.
       any_present: ``[S + 1]`` bool, some disc exists at step t.
     """
 
-    cx: Array
-    cy: Array
+    static_cx: Array
+    static_cy: Array
+    moving_cx: Array
+    moving_cy: Array
     reach: Array
-    present: Array
+    t_from: Array
+    t_to: Array
+    mask: Array
+    steps: Array
     any_present: Array
+
+    @property
+    def count(self) -> int:
+        return self.reach.shape[0]
+
+    def present(self, i: int) -> Array:
+        """``[S + 1]`` bool: disc ``i`` exists at step t."""
+        return self.mask[i] & (self.t_from[i] <= self.steps) & (self.steps <= self.t_to[i])
+
+    def center(self, i: int) -> tuple[Array, Array]:
+        """Disc ``i``'s centre: scalars (static) or ``[S + 1]`` (moving)."""
+        M = self.static_cx.shape[0]
+        if i < M:
+            return self.static_cx[i], self.static_cy[i]
+        return self.moving_cx[i - M], self.moving_cy[i - M]
+
+    def full(self) -> tuple[Array, Array, Array]:
+        """``(cx, cy, present)`` as ``[M + Mm, S + 1]`` planes (for the plane-wise evaluation)."""
+        n = self.steps.shape[0]
+        M = self.static_cx.shape[0]
+        cx = jnp.concatenate([jnp.broadcast_to(self.static_cx[:, None], (M, n)), self.moving_cx], axis=0)
+        cy = jnp.concatenate([jnp.broadcast_to(self.static_cy[:, None], (M, n)), self.moving_cy], axis=0)
+        present = self.mask[:, None] & (self.t_from[:, None] <= self.steps) & (self.steps <= self.t_to[:, None])
+        return cx, cy, present
 
 
 def disc_planes(p: ProblemBatch) -> DiscPlanes:
-    """The :class:`DiscPlanes` of one problem (static discs broadcast over steps, moving ones as given)."""
-    n = p.init.shape[-2] + 1
-    M = p.obs_center.shape[0]
-    cx = jnp.concatenate([jnp.broadcast_to(p.obs_center[:, 0:1], (M, n)), p.mov_center[..., 0]], axis=0)
-    cy = jnp.concatenate([jnp.broadcast_to(p.obs_center[:, 1:2], (M, n)), p.mov_center[..., 1]], axis=0)
-    reach = (terms.disc_radii(p) + p.robot_radius)[:, None]
-    present = terms.present(p).T
-    return DiscPlanes(cx, cy, reach, present, jnp.any(present, axis=0))
+    """The :class:`DiscPlanes` of one problem."""
+    steps = jnp.arange(p.init.shape[-2] + 1, dtype=p.n_steps.dtype)
+    reach = terms.disc_radii(p) + p.robot_radius
+    t_from = jnp.concatenate([p.obs_from, p.mov_from])
+    t_to = jnp.concatenate([p.obs_to, p.mov_to])
+    mask = jnp.concatenate([p.obs_mask, p.mov_mask])
+    present = mask[:, None] & (t_from[:, None] <= steps) & (steps <= t_to[:, None])
+    return DiscPlanes(p.obs_center[:, 0], p.obs_center[:, 1], p.mov_center[..., 0], p.mov_center[..., 1], reach,
+                      t_from, t_to, mask, steps, jnp.any(present, axis=0))
 
 
 class SoftDistance(NamedTuple):
@@ -100,15 +132,16 @@ def soft_distance_soa(px: Array, py: Array, planes: DiscPlanes, gamma: Array, de
     present enter no sum; ``d = FAR`` (derivatives 0) where none is present. NaN-free at
     ``x = c_i`` (that disc's direction and curvature are taken as 0 there).
     """
-    dx = px[..., None, :] - planes.cx
-    dy = py[..., None, :] - planes.cy
+    cx, cy, present = planes.full()
+    dx = px[..., None, :] - cx
+    dy = py[..., None, :] - cy
     sq = dx * dx + dy * dy
     pos = sq > 0
     norm = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
-    z = jnp.where(planes.present, -gamma * (norm - planes.reach), -jnp.inf)
+    z = jnp.where(present, -gamma * (norm - planes.reach[:, None]), -jnp.inf)
     any_ = planes.any_present
     z_max = jnp.where(any_, jnp.max(z, axis=-2), 0.0)
-    e = jnp.where(planes.present, jnp.exp(z - z_max[..., None, :]), 0.0)
+    e = jnp.where(present, jnp.exp(z - z_max[..., None, :]), 0.0)
     total = jnp.where(any_, jnp.sum(e, axis=-2), 1.0)
     d = jnp.where(any_, -(z_max + jnp.log(total)) / gamma, terms.FAR)
     if not derivatives:
@@ -128,6 +161,56 @@ def soft_distance_soa(px: Array, py: Array, planes: DiscPlanes, gamma: Array, de
     hxy = cxy - gamma * (sxy - gx * gy)
     hyy = cyy - gamma * (syy - gy * gy)
     return SoftDistance(d, gx, gy, hxx, hxy, hyy)
+
+
+def soft_distance_online(px: Array, py: Array, planes: DiscPlanes, gamma: Array) -> SoftDistance:
+    """:func:`soft_distance_soa` with derivatives in one pass over the discs (an online log-sum-exp).
+
+    The discs are unrolled; a running maximum ``m`` of ``z_i = -gamma d_i`` rescales the
+    running sums ``s = sum_i exp(z_i - m)``, ``sum_i exp(z_i - m) u_i``, ... by ``exp(m_old - m_new)``
+    whenever it grows, so every quantity is an elementwise function of ``[..., S + 1]``
+    planes (no reduction over the disc axis) and XLA fuses the whole pass. Same values as
+    :func:`soft_distance_soa` up to rounding.
+    """
+    zero = jnp.zeros(jnp.broadcast_shapes(px.shape, planes.steps.shape), px.dtype)
+    m = zero - jnp.inf
+    s = sx = sy = sxx = sxy = syy = swi = cxx = cxy = cyy = zero
+    for i in range(planes.count):
+        cx, cy = planes.center(i)
+        dx, dy = px - cx, py - cy
+        sq = dx * dx + dy * dy
+        pos = sq > 0
+        rs = jax.lax.rsqrt(jnp.where(pos, sq, 1.0))
+        norm, inv = jnp.where(pos, sq * rs, 0.0), jnp.where(pos, rs, 0.0)
+        z = jnp.where(planes.present(i), -gamma * (norm - planes.reach[i]), -jnp.inf)
+        m_new = jnp.maximum(m, z)
+        shift = jnp.where(jnp.isfinite(m_new), m_new, 0.0)
+        scale = jnp.exp(m - shift)  # 0 while nothing was present
+        e = jnp.exp(z - shift)  # 0 for a disc not present
+        ux, uy = dx * inv, dy * inv
+        ex, ey, ei = e * ux, e * uy, e * inv
+        s = s * scale + e
+        sx, sy = sx * scale + ex, sy * scale + ey
+        sxx, sxy, syy = sxx * scale + ex * ux, sxy * scale + ex * uy, syy * scale + ey * uy
+        swi = swi * scale + ei
+        cxx, cxy, cyy = cxx * scale + ei * ux * ux, cxy * scale + ei * ux * uy, cyy * scale + ei * uy * uy
+        m = m_new
+    any_ = planes.any_present
+    it = jnp.where(any_, 1.0 / jnp.where(any_, s, 1.0), 0.0)
+    d = jnp.where(any_, -(jnp.where(any_, m, 0.0) + jnp.log(jnp.where(any_, s, 1.0))) / gamma, terms.FAR)
+    gx, gy = sx * it, sy * it
+    hxx = (swi - cxx) * it - gamma * (sxx * it - gx * gx)
+    hxy = -cxy * it - gamma * (sxy * it - gx * gy)
+    hyy = (swi - cyy) * it - gamma * (syy * it - gy * gy)
+    return SoftDistance(d, gx, gy, hxx, hxy, hyy)
+
+
+def soft_distance(px: Array, py: Array, planes: DiscPlanes, gamma: Array, derivatives: bool = False,
+                  method: str = "online") -> SoftDistance:
+    """Soft-min distance (and derivatives) at points ``[..., S + 1]``: ``method`` ``"online"`` or ``"planes"``."""
+    if method == "online" and derivatives:
+        return soft_distance_online(px, py, planes, gamma)
+    return soft_distance_soa(px, py, planes, gamma, derivatives)
 
 
 def psd_2x2(a: Array, b: Array, c: Array) -> tuple[Array, Array, Array]:
@@ -213,17 +296,101 @@ def isometric_weights(dist: Array, planes: DiscPlanes, p: ProblemBatch) -> Array
     return jnp.where(on, p.w_obs / p.dt * jnp.exp(-p.alpha * dist[:-1]), 0.0)
 
 
-def newton_system(x: Array, mult: Multipliers, p: ProblemBatch, hessian: str, exact: Array):
+class Geometry(NamedTuple):
+    """The expensive, multiplier-free quantities at an iterate (one problem).
+
+    Attributes:
+      dist: :class:`SoftDistance` at steps ``0..S`` (``[S + 1]`` each; derivatives may be None).
+      eq_norm: ``[S]`` ``||x_s - c_s||`` to the waypoint centre of step ``s`` (0 where none).
+      eq_ux, eq_uy: ``[S]`` the unit direction ``(x_s - c_s) / ||x_s - c_s||``.
+    """
+
+    dist: SoftDistance
+    eq_norm: Array
+    eq_ux: Array
+    eq_uy: Array
+
+
+def geometry(x: Array, p: ProblemBatch, planes: DiscPlanes | None = None, *, derivatives: bool = True,
+             method: str = "online", dtype=None) -> Geometry:
+    """Soft-min distances (with derivatives) at ``x_0..x_S`` and the waypoint geometry of ``x [S, 2]``.
+
+    ``dtype`` (e.g. ``jnp.float32``) evaluates the disc sums in a lower precision and
+    returns them in ``x.dtype``.
+    """
+    planes = disc_planes(p) if planes is None else planes
+    pts = terms.points(x, p)
+    px, py = pts[:, 0], pts[:, 1]
+    if dtype is not None and dtype != x.dtype:
+        low = planes._replace(static_cx=planes.static_cx.astype(dtype), static_cy=planes.static_cy.astype(dtype),
+                              moving_cx=planes.moving_cx.astype(dtype), moving_cy=planes.moving_cy.astype(dtype),
+                              reach=planes.reach.astype(dtype))
+        sd = soft_distance(px.astype(dtype), py.astype(dtype), low, p.gamma.astype(dtype), derivatives, method)
+        sd = SoftDistance(*(None if a is None else a.astype(x.dtype) for a in sd))
+    else:
+        sd = soft_distance(px, py, planes, p.gamma, derivatives, method)
+    dxc = x - p.eq_center
+    norm = terms.safe_norm(dxc)
+    inv = jnp.where(norm > 0, 1.0 / jnp.where(norm > 0, norm, 1.0), 0.0)
+    return Geometry(sd, norm, dxc[:, 0] * inv, dxc[:, 1] * inv)
+
+
+class MeritParts(NamedTuple):
+    """Per-step pieces of the merit shared by its value and its derivatives (one problem, ``[S]`` each)."""
+
+    e: Array  # isometric weight e_t, t = 0..S-1
+    v: Array  # [S, 2] x_{t+1} - x_t
+    qi: Array  # inequality PHR residual max(0, margin - d + lam/mu) (0 where inactive)
+    ee: Array  # equality residual h + lam/mu (0 where none)
+
+
+def merit_parts(x: Array, geom: Geometry, mult: Multipliers, p: ProblemBatch, planes: DiscPlanes) -> MeritParts:
+    """The :class:`MeritParts` of ``x`` from its geometry."""
+    valid = terms.step_mask(p)
+    d = geom.dist.d
+    e = isometric_weights(d, planes, p)
+    pts = terms.points(x, p)
+    act = planes.any_present[1:] & valid
+    qi = jnp.where(act, jnp.maximum(0.0, p.margin - d[1:] + mult.lam_in / mult.mu_in), 0.0)
+    on_eq = p.eq_mask & valid
+    ee = jnp.where(on_eq, geom.eq_norm - p.eq_radius + mult.lam_eq / mult.mu_eq, 0.0)
+    return MeritParts(e, pts[1:] - pts[:-1], qi, ee)
+
+
+def merit_value(x: Array, geom: Geometry, mult: Multipliers, p: ProblemBatch, planes: DiscPlanes) -> Array:
+    """The merit ``m(x)`` from the geometry of ``x`` (no disc sums: cheap)."""
+    parts = merit_parts(x, geom, mult, p, planes)
+    r = terms.temporal_residuals(x, p)
+    return (jnp.sum(r * r) + jnp.sum(parts.e * jnp.sum(parts.v * parts.v, -1))
+            + jnp.sum(0.5 * mult.mu_in * parts.qi * parts.qi) + jnp.sum(0.5 * mult.mu_eq * parts.ee * parts.ee))
+
+
+def objective_and_constraints(x: Array, geom: Geometry, p: ProblemBatch, planes: DiscPlanes):
+    """``(f, h [S], g [S], ineq_active [S])`` from the geometry of ``x``: the cost, the equality residuals
+    (0 where none), the inequality residuals ``margin - d`` and where they apply."""
+    valid = terms.step_mask(p)
+    r = terms.temporal_residuals(x, p)
+    e = isometric_weights(geom.dist.d, planes, p)
+    pts = terms.points(x, p)
+    v = pts[1:] - pts[:-1]
+    f = jnp.sum(r * r) + jnp.sum(e * jnp.sum(v * v, -1))
+    h = jnp.where(p.eq_mask & valid, geom.eq_norm - p.eq_radius, 0.0)
+    active = planes.any_present[1:] & valid
+    g = jnp.where(active, p.margin - geom.dist.d[1:], 0.0)
+    return f, h, g, active
+
+
+def assemble(x: Array, geom: Geometry, mult: Multipliers, p: ProblemBatch, planes: DiscPlanes, hessian: str,
+             exact: Array):
     """Bands ``(D, L1, L2)`` of the merit's Hessian model, its gradient ``[S, 2]`` and value (module docstring).
 
-    ``exact`` (traced bool) selects the exact blocks in ``"hybrid"`` mode. Padded steps
-    get identity diagonal blocks and zero gradient (frozen).
+    ``geom`` must hold the distance derivatives. ``exact`` (traced bool) selects the exact
+    blocks in ``"hybrid"`` mode. Padded steps get identity diagonal blocks and zero gradient.
     """
     valid = terms.step_mask(p)
     dtype = x.dtype
-    planes = disc_planes(p)
-    pts = terms.points(x, p)
-    sd = soft_distance_soa(pts[:, 0], pts[:, 1], planes, p.gamma, derivatives=True)
+    sd = geom.dist
+    parts = merit_parts(x, geom, mult, p, planes)
 
     # temporal terms
     r = terms.temporal_residuals(x, p)
@@ -231,9 +398,8 @@ def newton_system(x: Array, mult: Multipliers, p: ProblemBatch, hessian: str, ex
     grad = temporal_gradient(r, p)
     value = jnp.sum(r**2)
 
-    # isometric obstacle term, t = 0..S-1 (x_t = pts[t], x_{t+1} = pts[t + 1] = unknown index t)
-    e = isometric_weights(sd.d, planes, p)
-    v = pts[1:] - pts[:-1]
+    # isometric obstacle term, t = 0..S-1 (x_t = pts[t], x_{t+1} = unknown index t)
+    e, v = parts.e, parts.v
     vx, vy = v[:, 0], v[:, 1]
     q = vx * vx + vy * vy
     gx, gy = sd.gx[:-1], sd.gy[:-1]
@@ -244,11 +410,10 @@ def newton_system(x: Array, mult: Multipliers, p: ProblemBatch, hessian: str, ex
     t_ge1 = (jnp.arange(x.shape[0]) >= 1).astype(dtype)
     grad = grad + g_next + _shift(g_self * t_ge1[:, None], 1)
     gv_xx, gv_xy, gv_yy = gx * vx, 0.5 * (gx * vy + vx * gy), gy * vy  # sym(g v^T) entries
-    # Gauss-Newton self block: 2e (I + a/2 (g v^T + v g^T) + a^2/4 q g g^T)
+    # Gauss-Newton self block 2e (I + a/2 (g v^T + v g^T) + a^2/4 q g g^T); off-diagonal -2e (I + a/2 v g^T)
     gs_a = 2.0 * e * (1.0 + a * gv_xx + 0.25 * a * a * q * gx * gx)
     gs_b = 2.0 * e * (a * gv_xy + 0.25 * a * a * q * gx * gy)
     gs_c = 2.0 * e * (1.0 + a * gv_yy + 0.25 * a * a * q * gy * gy)
-    # Gauss-Newton off-diagonal block (x_{t+1}, x_t): -2e (I + a/2 v g^T)
     go = (-2.0 * e * (1.0 + 0.5 * a * vx * gx), -2.0 * e * (0.5 * a * vx * gy),
           -2.0 * e * (0.5 * a * vy * gx), -2.0 * e * (1.0 + 0.5 * a * vy * gy))
     if hessian in ("exact", "hybrid"):
@@ -268,10 +433,8 @@ def newton_system(x: Array, mult: Multipliers, p: ProblemBatch, hessian: str, ex
     D = D + 2.0 * e[:, None, None] * eye + _shift(_sym(gs_a, gs_b, gs_c) * t_ge1[:, None, None], 1)
     L1 = L1 + _full(*go) * t_ge1[:, None, None]
 
-    # inequalities at steps s = 1..S (index s - 1): distances at pts[1:]
-    act = planes.any_present[1:] & valid
-    d_s = sd.d[1:]
-    qi = jnp.where(act, jnp.maximum(0.0, p.margin - d_s + mult.lam_in / mult.mu_in), 0.0)
+    # inequalities at steps s = 1..S (distances at pts[1:])
+    qi = parts.qi
     value = value + jnp.sum(0.5 * mult.mu_in * qi * qi)
     d1 = -mult.mu_in * qi
     d2 = mult.mu_in * (qi > 0).astype(dtype)
@@ -284,11 +447,8 @@ def newton_system(x: Array, mult: Multipliers, p: ProblemBatch, hessian: str, ex
 
     # equalities at steps with a waypoint
     on_eq = p.eq_mask & valid
-    dxc = x - p.eq_center
-    norm = terms.safe_norm(dxc)
-    inv = jnp.where(norm > 0, 1.0 / jnp.where(norm > 0, norm, 1.0), 0.0)
-    ux, uy = dxc[:, 0] * inv, dxc[:, 1] * inv
-    ee = jnp.where(on_eq, norm - p.eq_radius + mult.lam_eq / mult.mu_eq, 0.0)
+    ux, uy, ee = geom.eq_ux, geom.eq_uy, parts.ee
+    inv = jnp.where(geom.eq_norm > 0, 1.0 / jnp.where(geom.eq_norm > 0, geom.eq_norm, 1.0), 0.0)
     value = value + jnp.sum(0.5 * mult.mu_eq * ee * ee)
     grad = grad + (mult.mu_eq * ee)[:, None] * jnp.stack([ux, uy], -1)
     mu_on = jnp.where(on_eq, mult.mu_eq, 0.0)
@@ -306,6 +466,12 @@ def newton_system(x: Array, mult: Multipliers, p: ProblemBatch, hessian: str, ex
     return D, L1, L2, grad, value
 
 
+def newton_system(x: Array, mult: Multipliers, p: ProblemBatch, hessian: str, exact: Array):
+    """:func:`assemble` at ``x`` from scratch: ``(D, L1, L2, grad, value)``."""
+    planes = disc_planes(p)
+    return assemble(x, geometry(x, p, planes), mult, p, planes, hessian, exact)
+
+
 def _blend(a: Array, b: Array, c: Array, hessian: str, exact: Array) -> tuple[Array, Array, Array]:
     """Per-step 2x2 blocks in the ``hessian`` mode: exact, PSD-projected, or (hybrid) either by ``exact``."""
     if hessian == "exact":
@@ -317,37 +483,14 @@ def _blend(a: Array, b: Array, c: Array, hessian: str, exact: Array) -> tuple[Ar
 
 
 def merit_along(x: Array, dx: Array, alphas: Array, mult: Multipliers, p: ProblemBatch) -> Array:
-    """``m(x + a dx)`` for every step length ``a`` of ``alphas [L]`` -> ``[L]``.
-
-    The temporal residuals are affine in ``x``, so their part is the exact quadratic
-    ``|r|^2 + 2 a r.(J dx) + a^2 |J dx|^2`` (``J dx`` = the temporal residuals of ``dx``
-    with a zero start); the obstacle, inequality and equality terms are evaluated at
-    every candidate (one soft-min distance evaluation over ``[L, S + 1]`` points).
-    """
-    valid = terms.step_mask(p)
-    r = terms.temporal_residuals(x, p)
-    acc, vel, _ = terms.residual_scales(p)
-    zero = jnp.zeros_like(p.x0)
-    rd = jax.vmap(lambda w: terms.temporal_residual(w, acc, vel))(terms.windows(dx, zero, zero))
-    rd = jnp.where(valid[:, None], rd, 0.0)
-    c0, c1, c2 = jnp.sum(r * r), 2.0 * jnp.sum(r * rd), jnp.sum(rd * rd)
-    temporal = c0 + alphas * (c1 + alphas * c2)
-
+    """``m(x + a dx)`` for every step length ``a`` of ``alphas [L]`` -> ``[L]`` (from the geometry at each point)."""
     planes = disc_planes(p)
-    xs = x[None] + alphas[:, None, None] * dx[None]  # [L, S, 2]
-    pts = jnp.concatenate([jnp.broadcast_to(p.x0, (alphas.shape[0], 1, 2)), xs], axis=1)  # [L, S + 1, 2]
-    d = soft_distance_soa(pts[..., 0], pts[..., 1], planes, p.gamma).d  # [L, S + 1]
-    e = jax.vmap(lambda dl: isometric_weights(dl, planes, p))(d)  # [L, S]
-    v = pts[:, 1:] - pts[:, :-1]
-    iso = jnp.sum(e * jnp.sum(v * v, -1), axis=-1)
-    act = planes.any_present[1:] & valid
-    qi = jnp.where(act, jnp.maximum(0.0, p.margin - d[:, 1:] + mult.lam_in / mult.mu_in), 0.0)
-    ineq = jnp.sum(0.5 * mult.mu_in * qi * qi, axis=-1)
-    on_eq = p.eq_mask & valid
-    h = terms.safe_norm(xs - p.eq_center) - p.eq_radius
-    ee = jnp.where(on_eq, h + mult.lam_eq / mult.mu_eq, 0.0)
-    eq = jnp.sum(0.5 * mult.mu_eq * ee * ee, axis=-1)
-    return temporal + iso + ineq + eq
+
+    def at(a):
+        xa = x + a * dx
+        return merit_value(xa, geometry(xa, p, planes, derivatives=False), mult, p, planes)
+
+    return jax.vmap(at)(alphas)
 
 
 def merit(x: Array, mult: Multipliers, p: ProblemBatch) -> Array:

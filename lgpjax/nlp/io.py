@@ -36,7 +36,6 @@ import difflib
 import json
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -399,30 +398,15 @@ def check_output_path(path: str | os.PathLike[str]) -> None:
 
 
 def write_jsonl_atomic(path: str | os.PathLike[str], records: Iterable[dict[str, Any]]) -> None:
-    """Write one compact JSON object a line to ``path`` atomically (temp file + ``os.replace``).
+    """Write one compact JSON object a line to ``path`` atomically (:func:`lgpjax.fileio.atomic_write_text`).
 
-    On any error the temporary file is removed and ``path`` is left as it was.
+    An existing file keeps its permission bits, a new one gets the umask's; on any error the
+    temporary file is removed and ``path`` is left as it was.
     """
+    from lgpjax.fileio import atomic_write_text
+
     check_output_path(path)
-    target = Path(path)
-    handle = tempfile.NamedTemporaryFile(
-        "w", encoding="utf-8", dir=target.parent if str(target.parent) else ".",
-        prefix=f".{target.name}.", suffix=".tmp", delete=False,
-    )
-    try:
-        with handle:
-            for record in records:
-                handle.write(json.dumps(record, allow_nan=False, separators=(",", ":")))
-                handle.write("\n")
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(handle.name, target)
-    except BaseException:
-        try:
-            os.unlink(handle.name)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_write_text(path, (json.dumps(r, allow_nan=False, separators=(",", ":")) + "\n" for r in records))
 
 
 def write_solutions(path: str | os.PathLike[str], solutions: Sequence[NLPSolution]) -> None:

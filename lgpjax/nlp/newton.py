@@ -6,14 +6,21 @@ For one problem the inner loop minimises the merit
 
 (the augmented Lagrangian up to a constant; PHR inequalities ``g = margin - d <= 0``) by
 damped Newton steps ``(H + damping diag(H)) dx = -grad m`` with the banded Hessian model
-of :mod:`lgpjax.nlp.derivatives`. Line search: the full step is taken when it passes the
-Armijo test ``m(x + a dx) <= m(x) + 1e-4 a grad.dx``; otherwise the best passing candidate
-of ``1/2, 1/4, ...``. The damping falls after a full step and rises after a short or
-rejected one. In the hybrid Hessian mode the first outer iteration uses the projected blocks
-(the initial path may cross discs: strongly indefinite) and every later one starts with the
-exact blocks; a rejected exact step (an indefinite matrix: the Cholesky gives NaN) switches
-to the projected blocks for the rest of that outer iteration. (Never retrying after a
-rejection was measured to need about 1.5x more Newton steps: exact steps converge faster.)
+of :mod:`lgpjax.nlp.derivatives`.
+
+The state carries the geometry of its iterate (soft-min distances and their derivatives:
+the expensive part), so a step costs one disc pass: the candidate ``x + a dx`` is
+evaluated with derivatives, and once accepted its geometry serves the next step.
+Line search: backtracking from ``a = 1`` by halves (at most ``line_search_steps``
+candidates) until the Armijo test ``m(x + a dx) <= m(x) + 1e-4 a grad.dx`` passes; a batch
+runs another halving only while some running problem still fails. The damping falls
+after a full step and rises after a short or rejected one.
+
+Hessian modes (:mod:`lgpjax.nlp.derivatives`): in ``"hybrid"`` the first outer iteration
+uses the projected blocks (the initial path may cross discs: strongly indefinite) and every
+later one starts with the exact blocks; a rejected exact step (an indefinite matrix: the
+Cholesky gives NaN) switches to the projected blocks for the rest of that outer iteration.
+(Never retrying after a rejection was measured to need about 1.5x more Newton steps.)
 
 The outer update sets ``lam' += mu' h``, ``lam = max(0, lam + mu g)``, raises the penalty of
 every constraint whose violation is above ``violation_target * tol`` and did not fall by 4x,
@@ -43,6 +50,8 @@ class SolverState(NamedTuple):
     """Per-problem iteration state (leading batch axis outside vmap)."""
 
     x: Array  # [S, 2] current iterate
+    geom: derivatives.Geometry  # geometry of x (distances with derivatives)
+    merit: Array  # [] m(x) with the current multipliers
     lam_eq: Array  # [S] equality multipliers
     mu_eq: Array  # [S] equality penalties
     lam_in: Array  # [S] inequality multipliers (>= 0)
@@ -70,103 +79,131 @@ def multipliers(st: SolverState) -> derivatives.Multipliers:
     return derivatives.Multipliers(st.lam_eq, st.mu_eq, st.lam_in, st.mu_in)
 
 
-def init_state(p: ProblemBatch, prm: SolverParams) -> SolverState:
+def geometry_of(x: Array, p: ProblemBatch, static: SolverStatic) -> derivatives.Geometry:
+    """The geometry (with derivatives) of ``x`` in the static distance settings."""
+    low = jnp.float32 if static.distance_dtype == "float32" else None
+    return derivatives.geometry(x, p, derivatives.disc_planes(p), method=static.distance_method, dtype=low)
+
+
+def init_state(p: ProblemBatch, prm: SolverParams, static: SolverStatic) -> SolverState:
     """The state at ``p.init`` with the warm-start multipliers ``p.lam_eq0``, ``p.lam_in0`` (0 when cold)."""
     dtype = p.init.dtype
     S = p.init.shape[0]
     inf = jnp.asarray(jnp.inf, dtype)
-    return SolverState(
-        x=p.init, lam_eq=p.lam_eq0, mu_eq=jnp.full((S,), prm.mu_init_eq, dtype), lam_in=p.lam_in0,
-        mu_in=jnp.full((S,), prm.mu_init, dtype),
+    geom = geometry_of(p.init, p, static)
+    planes = derivatives.disc_planes(p)
+    f, _, _, _ = derivatives.objective_and_constraints(p.init, geom, p, planes)
+    st = SolverState(
+        x=p.init, geom=geom, merit=inf, lam_eq=p.lam_eq0, mu_eq=jnp.full((S,), prm.mu_init_eq, dtype),
+        lam_in=p.lam_in0, mu_in=jnp.full((S,), prm.mu_init, dtype),
         damping=jnp.asarray(prm.damping_init, dtype), exact=jnp.zeros((), bool),
         viol_eq=jnp.full((S,), jnp.inf, dtype), viol_in=jnp.full((S,), jnp.inf, dtype),
-        cost=terms.cost(p.init, p), best_x=p.init, best_cost=inf, best_violation=inf,
+        cost=f, best_x=p.init, best_cost=inf, best_violation=inf,
         best_lam_eq=p.lam_eq0, best_lam_in=p.lam_in0,
         inner_done=jnp.zeros((), bool), done=jnp.zeros((), bool), converged=jnp.zeros((), bool),
         iterations=jnp.zeros((), jnp.int32), outer=jnp.zeros((), jnp.int32), inner=jnp.zeros((), jnp.int32),
     )
+    return st._replace(merit=derivatives.merit_value(p.init, geom, multipliers(st), p, planes))
 
 
 def damped_system(st: SolverState, p: ProblemBatch, static: SolverStatic):
-    """``(D + damping (diag D + floor), L1, L2, grad, m)`` of one problem."""
-    D, L1, L2, grad, m0 = derivatives.newton_system(st.x, multipliers(st), p, static.hessian, st.exact)
+    """``(D + damping (diag D + floor), L1, L2, grad)`` of one problem at its iterate."""
+    planes = derivatives.disc_planes(p)
+    D, L1, L2, grad, _ = derivatives.assemble(st.x, st.geom, multipliers(st), p, planes, static.hessian, st.exact)
     eye = jnp.eye(2, dtype=D.dtype)
     diag = jnp.diagonal(D, axis1=1, axis2=2)  # [S, 2]
     floor = 1e-9 * (jnp.max(diag) + 1.0)
-    return D + st.damping * (diag[:, :, None] * eye + floor * eye), L1, L2, grad, m0
+    return D + st.damping * (diag[:, :, None] * eye + floor * eye), L1, L2, grad
 
 
-def armijo_ok(merits: Array, m0: Array, slope: Array, alphas: Array) -> Array:
-    """The Armijo test ``m(a) <= m0 + ARMIJO a slope`` (finite merits, descent direction) per candidate."""
-    return jnp.isfinite(merits) & (merits <= m0 + ARMIJO * alphas * slope) & (slope < 0)
+class _Search(NamedTuple):
+    """Backtracking line-search carry (leading batch axis)."""
+
+    k: Array  # [] candidates evaluated so far
+    alpha: Array  # [N] current step length
+    found: Array  # [N] bool, Armijo met
+    x: Array  # [N, S, 2] accepted candidate (or the iterate)
+    geom: derivatives.Geometry  # its geometry
+    merit: Array  # [N] its merit
 
 
-def accept_step(st: SolverState, static: SolverStatic, prm: SolverParams, dx: Array, grad: Array, m0: Array,
-                merits: Array) -> SolverState:
-    """Step choice from the candidate merits ``[L]`` and the damping / hybrid / inner-stop bookkeeping."""
-    slope = jnp.sum(grad * dx)
-    alphas = 0.5 ** jnp.arange(static.line_search_steps, dtype=st.x.dtype)
-    ok = armijo_ok(merits, m0, slope, alphas)
-    pick = jnp.where(ok[0], 0, jnp.argmin(jnp.where(ok, merits, jnp.inf)))
-    accepted = jnp.any(ok)
-    m_new = jnp.where(accepted, merits[pick], m0)
-    x_new = jnp.where(accepted, st.x + alphas[pick] * dx, st.x)
+def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, static: SolverStatic):
+    def one(s, p, d, a):
+        x = s.x + a * d
+        geom = geometry_of(x, p, static)
+        return x, geom, derivatives.merit_value(x, geom, multipliers(s), p, derivatives.disc_planes(p))
 
-    damping = jnp.where(accepted, jnp.where(pick == 0, st.damping / 3.0, st.damping * 2.0), st.damping * 10.0)
-    fallback = (static.hessian == "hybrid") & st.exact & ~accepted
-    damping = jnp.clip(jnp.where(fallback, st.damping, damping), *DAMPING_RANGE)
-    rtol = prm.inner_rtol
-    small = ((m0 - m_new) <= rtol * jnp.abs(m0)) | (-slope <= rtol * jnp.abs(m0))
-    stuck = ~accepted & (st.damping >= DAMPING_RANGE[1])
-    inner_done = ((accepted & small) | stuck | ~jnp.isfinite(m0)) & ~fallback
+    return jax.vmap(one)(st, batch, dx, alpha)
 
-    frozen = st.done | st.inner_done
-    new = st._replace(x=x_new, damping=damping, exact=st.exact & ~fallback, inner_done=inner_done,
-                      iterations=st.iterations + 1)
-    return jax.tree.map(lambda old, nw: jnp.where(frozen, old, nw), st, new)
+
+def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic) -> _Search:
+    """Backtracking by halves from the full step (module docstring), for every running problem of the batch."""
+    running = ~st.done & ~st.inner_done
+
+    def test(merit, alpha):
+        return jnp.isfinite(merit) & (merit <= st.merit + ARMIJO * alpha * slope) & (slope < 0)
+
+    one = jnp.ones_like(st.merit)
+    x, geom, merit = _candidate(st, batch, dx, one, static)
+    init = _Search(jnp.ones((), jnp.int32), one, test(merit, one), x, geom, merit)
+
+    def cond(c):
+        return (c.k < static.line_search_steps) & jnp.any(running & ~c.found)
+
+    def body(c):
+        alpha = jnp.where(c.found, c.alpha, 0.5 * c.alpha)
+        x, geom, merit = _candidate(st, batch, dx, alpha, static)
+        new = _Search(c.k + 1, alpha, test(merit, alpha), x, geom, merit)
+        keep = lambda old, nw: jnp.where(c.found.reshape(c.found.shape + (1,) * (old.ndim - 1)), old, nw)  # noqa: E731
+        return jax.tree.map(keep, c, new)._replace(k=c.k + 1)
+
+    return jax.lax.while_loop(cond, body, init)
 
 
 def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic, prm: SolverParams) -> SolverState:
     """One damped Newton step of every problem of a batch (no-op for problems that are done).
 
-    Assembly and line search are ``vmap``ped per problem; the banded solve runs on the
-    whole batch at once, batch-last (:func:`lgpjax.nlp.banded.solve_banded_batch`). The
-    shorter line-search candidates are evaluated (all at once, behind a batch-level
-    ``lax.cond``) only when some running problem's full step fails the Armijo test.
+    Assembly is ``vmap``ped per problem; the banded solve runs on the whole batch at once,
+    batch-last (:func:`lgpjax.nlp.banded.solve_banded_batch`); then :func:`line_search`.
     """
     with jax.named_scope("assembly"):
-        D, L1, L2, grad, m0 = jax.vmap(lambda s, p: damped_system(s, p, static))(st, batch)
+        D, L1, L2, grad = jax.vmap(lambda s, p: damped_system(s, p, static))(st, batch)
     with jax.named_scope("linear_solve"):
         dx = -banded.solve_banded_batch(D, L1, L2, grad, static.block_size, static.linear_solver, static.scan_unroll)
-    dtype = st.x.dtype
-    alphas = 0.5 ** jnp.arange(static.line_search_steps, dtype=dtype)
-    along = jax.vmap(lambda s, p, d, a: derivatives.merit_along(s.x, d, a, multipliers(s), p), in_axes=(0, 0, 0, None))
+    slope = jnp.sum(grad * dx, axis=(1, 2))
     with jax.named_scope("line_search"):
-        full = along(st, batch, dx, alphas[:1])  # [N, 1]
-        slope = jnp.sum(grad * dx, axis=(1, 2))
-        ok_full = armijo_ok(full[:, 0], m0, slope, alphas[0])
-        if static.line_search_steps > 1:
-            need = jnp.any(~ok_full & ~st.done & ~st.inner_done)
-            rest = jax.lax.cond(
-                need,
-                lambda: along(st, batch, dx, alphas[1:]),
-                lambda: jnp.full((dx.shape[0], static.line_search_steps - 1), jnp.inf, dtype),
-            )
-            merits = jnp.concatenate([full, rest], axis=1)
-        else:
-            merits = full
-    return jax.vmap(lambda s, d, g, m, ms: accept_step(s, static, prm, d, g, m, ms))(st, dx, grad, m0, merits)
+        ls = line_search(st, batch, dx, slope, static)
+    return jax.vmap(lambda s, sl, a, f, x, g, m: _accept(s, static, prm, sl, a, f, x, g, m))(
+        st, slope, ls.alpha, ls.found, ls.x, ls.geom, ls.merit)
+
+
+def _accept(st: SolverState, static: SolverStatic, prm: SolverParams, slope: Array, alpha: Array, found: Array,
+            x: Array, geom: derivatives.Geometry, merit: Array) -> SolverState:
+    """Damping / hybrid / inner-stop bookkeeping of one problem after its line search."""
+    full = found & (alpha == 1.0)
+    damping = jnp.where(found, jnp.where(full, st.damping / 3.0, st.damping * 2.0), st.damping * 10.0)
+    fallback = (static.hessian == "hybrid") & st.exact & ~found
+    damping = jnp.clip(jnp.where(fallback, st.damping, damping), *DAMPING_RANGE)
+    m_new = jnp.where(found, merit, st.merit)
+    rtol = prm.inner_rtol
+    small = ((st.merit - m_new) <= rtol * jnp.abs(st.merit)) | (-slope <= rtol * jnp.abs(st.merit))
+    stuck = ~found & (st.damping >= DAMPING_RANGE[1])
+    inner_done = ((found & small) | stuck | ~jnp.isfinite(st.merit)) & ~fallback
+    pick = lambda new, old: jnp.where(found, new, old)  # noqa: E731
+    new = st._replace(x=pick(x, st.x), geom=jax.tree.map(pick, geom, st.geom), merit=m_new, damping=damping,
+                      exact=st.exact & ~fallback, inner_done=inner_done, iterations=st.iterations + 1)
+    frozen = st.done | st.inner_done
+    return jax.tree.map(lambda old, nw: jnp.where(frozen, old, nw), st, new)
 
 
 def outer_update(st: SolverState, p: ProblemBatch, prm: SolverParams) -> SolverState:
     """Multiplier / penalty update, best-iterate bookkeeping and convergence test of one problem."""
-    h = terms.equality_residuals(st.x, p)
-    g, active = terms.inequality_residuals(st.x, p)
+    planes = derivatives.disc_planes(p)
+    f, h, g, active = derivatives.objective_and_constraints(st.x, st.geom, p, planes)
     on_eq = p.eq_mask & terms.step_mask(p)
     viol_eq = jnp.abs(h)
     viol_in = jnp.where(active, jnp.maximum(g, 0.0), 0.0)
     violation = jnp.maximum(jnp.max(viol_eq, initial=0.0), jnp.max(viol_in, initial=0.0))
-    f = terms.cost(st.x, p)
     feasible = violation <= prm.tol
 
     lam_eq = jnp.where(on_eq, st.lam_eq + st.mu_eq * h, 0.0)
@@ -193,7 +230,9 @@ def outer_update(st: SolverState, p: ProblemBatch, prm: SolverParams) -> SolverS
                            jnp.max(jnp.where(active, st.viol_in, 0.0), initial=0.0))
     stalled = ~feasible & at_cap & (violation > 0.9 * previous)
 
+    mult = derivatives.Multipliers(lam_eq, mu_eq, lam_in, mu_in)
     new = st._replace(
+        merit=derivatives.merit_value(st.x, st.geom, mult, p, planes),
         lam_eq=lam_eq, mu_eq=mu_eq, lam_in=lam_in, mu_in=mu_in, viol_eq=viol_eq, viol_in=viol_in, cost=f,
         best_x=pick(st.x, st.best_x), best_cost=pick(f, st.best_cost), best_violation=pick(violation, st.best_violation),
         best_lam_eq=pick(lam_eq, st.best_lam_eq), best_lam_in=pick(lam_in, st.best_lam_in),

@@ -32,6 +32,8 @@ class SolverStatic(NamedTuple):
     linear_solver: str
     hessian: str
     scan_unroll: int
+    distance_method: str
+    distance_dtype: str
 
 
 class SolverParams(NamedTuple):
@@ -64,6 +66,9 @@ class SolverOptions:
       hessian: ``"hybrid"`` (default), ``"exact"``, ``"newton"`` or ``"gauss_newton"``
         (see :mod:`lgpjax.nlp.derivatives`).
       scan_unroll: unroll factor of the Cholesky scans.
+      distance_method: ``"online"`` (one fused pass over the discs, an online log-sum-exp:
+        fastest on CPU) or ``"planes"`` (``[discs, steps]`` planes reduced over the disc axis).
+      distance_dtype: precision of the disc sums (``"float64"`` / ``"float32"``; None: ``dtype``).
       step_multiple: padded horizons are multiples of this (shape buckets; host side).
       chunk_iterations: :func:`lgpjax.nlp.solver.solve` runs the batch-level loop in chunks
         of this many Newton steps and, between chunks, gathers the problems still running
@@ -97,6 +102,8 @@ class SolverOptions:
     linear_solver: str = "scan"
     hessian: str = "hybrid"
     scan_unroll: int = 1
+    distance_method: str = "online"
+    distance_dtype: str | None = None
     step_multiple: int = 64
     chunk_iterations: int | None = 32
     starts: int = 1
@@ -125,6 +132,10 @@ class SolverOptions:
             raise bad("chunk_iterations", self.chunk_iterations, "None or an integer >= 1")
         if self.dtype not in ("float64", "float32"):
             raise bad("dtype", self.dtype, "'float64' or 'float32'")
+        if self.distance_dtype not in (None, "float64", "float32"):
+            raise bad("distance_dtype", self.distance_dtype, "None, 'float64' or 'float32'")
+        if self.distance_method not in ("online", "planes"):
+            raise bad("distance_method", self.distance_method, "'online' or 'planes'")
         if self.linear_solver not in LINEAR_SOLVERS:
             raise bad("linear_solver", self.linear_solver, "one of " + ", ".join(map(repr, LINEAR_SOLVERS)))
         if self.hessian not in HESSIAN_MODES:
@@ -150,7 +161,8 @@ class SolverOptions:
     def static(self) -> SolverStatic:
         """The compile-time part."""
         return SolverStatic(self.outer_iterations, self.inner_iterations, self.line_search_steps, self.dtype,
-                            self.block_size, self.linear_solver, self.hessian, self.scan_unroll)
+                            self.block_size, self.linear_solver, self.hessian, self.scan_unroll,
+                            self.distance_method, self.distance_dtype or self.dtype)
 
     @property
     def penalty_cap(self) -> float:

@@ -136,7 +136,7 @@ def _params(prm: SolverParams, dtype) -> SolverParams:
 @partial(jax.jit, static_argnums=2)
 def _solve_jit(batch: ProblemBatch, prm: SolverParams, static: SolverStatic) -> BatchSolution:
     prm = _params(prm, batch.init.dtype)
-    state = jax.vmap(lambda p: init_state(p, prm))(batch)
+    state = jax.vmap(lambda p: init_state(p, prm, static))(batch)
     state = run_ticks(state, batch, static, prm, max_ticks(static))
     return jax.vmap(lambda s, p: finish(s, p, prm))(state, batch)
 
@@ -144,7 +144,7 @@ def _solve_jit(batch: ProblemBatch, prm: SolverParams, static: SolverStatic) -> 
 @partial(jax.jit, static_argnums=2)
 def _init_jit(batch: ProblemBatch, prm: SolverParams, static: SolverStatic) -> SolverState:
     prm = _params(prm, batch.init.dtype)
-    return jax.vmap(lambda p: init_state(p, prm))(batch)
+    return jax.vmap(lambda p: init_state(p, prm, static))(batch)
 
 
 @partial(jax.jit, static_argnums=(3, 4))
@@ -202,7 +202,7 @@ def _solve_compacting(batch: ProblemBatch, options: SolverOptions) -> BatchSolut
         left -= ticks
         running = ~state.inner_done
         stopped = ~running & (lanes >= 0) if left > 0 else lanes >= 0
-        for dst, src in zip(final, state):
+        for dst, src in zip(jax.tree.leaves(final), jax.tree.leaves(state)):
             dst[lanes[stopped]] = src[stopped]
         keep = np.nonzero(running & (lanes >= 0))[0]
         if left <= 0 or keep.size == 0:
