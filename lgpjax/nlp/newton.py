@@ -36,7 +36,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from lgpjax.nlp import banded, derivatives, terms
+from lgpjax.nlp import banded, banded_kernel, derivatives, terms
 from lgpjax.nlp.batch import ProblemBatch
 from lgpjax.nlp.options import SolverParams, SolverStatic
 
@@ -160,6 +160,15 @@ def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, s
     return jax.lax.while_loop(cond, body, init)
 
 
+def solve_bands(D: Array, L1: Array, L2: Array, rhs: Array, static: SolverStatic) -> Array:
+    """The banded Newton solve of a batch in the static ``linear_solver`` (:mod:`lgpjax.nlp.banded`,
+    :mod:`lgpjax.nlp.banded_kernel`; ``"kernel"`` runs in Pallas' interpreter off GPU)."""
+    if static.linear_solver in ("kernel", "steps"):
+        interpret = jax.default_backend() != "gpu"
+        return banded_kernel.solve_banded_batch_steps(D, L1, L2, rhs, static.linear_solver, interpret=interpret)
+    return banded.solve_banded_batch(D, L1, L2, rhs, static.block_size, static.linear_solver, static.scan_unroll)
+
+
 def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic, prm: SolverParams) -> SolverState:
     """One damped Newton step of every problem of a batch (no-op for problems that are done).
 
@@ -169,7 +178,7 @@ def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic
     with jax.named_scope("assembly"):
         D, L1, L2, grad = jax.vmap(lambda s, p: damped_system(s, p, static))(st, batch)
     with jax.named_scope("linear_solve"):
-        dx = -banded.solve_banded_batch(D, L1, L2, grad, static.block_size, static.linear_solver, static.scan_unroll)
+        dx = -solve_bands(D, L1, L2, grad, static)
     slope = jnp.sum(grad * dx, axis=(1, 2))
     with jax.named_scope("line_search"):
         ls = line_search(st, batch, dx, slope, static)

@@ -18,7 +18,7 @@ from lgpjax.errors import ConfigError
 from lgpjax.nlp.problem import DEFAULT_TOL
 
 HESSIAN_MODES = ("hybrid", "exact", "newton", "gauss_newton")
-LINEAR_SOLVERS = ("scan", "cyclic", "lapack")
+LINEAR_SOLVERS = ("scan", "cyclic", "lapack", "kernel", "steps")
 
 
 class SolverStatic(NamedTuple):
@@ -61,8 +61,11 @@ class SolverOptions:
       dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU).
       block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
         ``step_multiple``): 2 on CPU, 4..16 on GPU (fewer sequential steps).
-      linear_solver: ``"scan"`` (sequential block Cholesky), ``"cyclic"`` (block cyclic
-        reduction, ``log2`` depth: for GPUs) or ``"lapack"`` (per-block LAPACK / cuSOLVER calls).
+      linear_solver: ``"scan"`` (sequential block Cholesky over blocks of ``block_size``
+        steps), ``"cyclic"`` (block cyclic reduction, ``log2`` depth), ``"lapack"`` (per-block
+        LAPACK / cuSOLVER calls), ``"kernel"`` (the whole 2x2-block banded Cholesky of every
+        lane in one Pallas kernel: for GPUs; interpreted elsewhere, slowly) or ``"steps"``
+        (the same recursion as a ``lax.scan`` over steps). See :mod:`lgpjax.nlp.banded_kernel`.
       hessian: ``"hybrid"`` (default), ``"exact"``, ``"newton"`` or ``"gauss_newton"``
         (see :mod:`lgpjax.nlp.derivatives`).
       scan_unroll: unroll factor of the Cholesky scans.

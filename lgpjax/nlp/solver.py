@@ -41,6 +41,7 @@ from lgpjax.nlp.multistart import expand_starts
 from lgpjax.nlp.newton import SolverState, init_state, newton_step_batch, outer_update
 from lgpjax.nlp.options import SolverOptions, SolverParams, SolverStatic
 from lgpjax.nlp.problem import Multipliers, NLPProblem, NLPSolution, problem_warnings
+from lgpjax.nlp.sharding import padded_width, shard
 
 Array = jax.Array
 
@@ -181,7 +182,7 @@ def solve_device(batch: ProblemBatch, options: SolverOptions = SolverOptions()) 
     return _solve_jit(batch, options.params(), options.static)
 
 
-def _solve_compacting(batch: ProblemBatch, options: SolverOptions) -> BatchSolution:
+def _solve_compacting(batch: ProblemBatch, options: SolverOptions, mesh=None) -> BatchSolution:
     """:func:`solve` in chunks of ``options.chunk_iterations`` batch steps, compacting between chunks.
 
     After each chunk the problems that stopped running are stored (host side) and the
@@ -190,15 +191,16 @@ def _solve_compacting(batch: ProblemBatch, options: SolverOptions) -> BatchSolut
     """
     static, prm = options.static, options.params()
     host = lambda tree: jax.tree.map(np.asarray, jax.device_get(tree))  # noqa: E731
+    place = (lambda tree: tree) if mesh is None else (lambda tree: shard(tree, mesh))  # noqa: E731
     full_batch = host(batch)
-    state = host(_init_jit(batch, prm, static))
+    state = host(_init_jit(place(batch), prm, static))
     final = jax.tree.map(np.array, state)  # writable copy, filled as problems stop
     lanes = np.arange(full_batch.init.shape[0])  # original index of each lane; -1 = padding
     cur_batch = full_batch
     left = max_ticks(static)
     while True:
         ticks = min(options.chunk_iterations, left)
-        state = host(_ticks_jit(state, cur_batch, prm, static, ticks))
+        state = host(_ticks_jit(place(state), place(cur_batch), prm, static, ticks))
         left -= ticks
         running = ~state.inner_done
         stopped = ~running & (lanes >= 0) if left > 0 else lanes >= 0
@@ -207,7 +209,7 @@ def _solve_compacting(batch: ProblemBatch, options: SolverOptions) -> BatchSolut
         keep = np.nonzero(running & (lanes >= 0))[0]
         if left <= 0 or keep.size == 0:
             break
-        size = pow2_at_least(keep.size)
+        size = padded_width(keep.size, mesh)
         if size < lanes.size:
             sel = np.concatenate([keep, np.full(size - keep.size, keep[0])])
             pad = np.arange(size) >= keep.size
@@ -215,10 +217,10 @@ def _solve_compacting(batch: ProblemBatch, options: SolverOptions) -> BatchSolut
             state = state._replace(done=state.done | pad, inner_done=state.inner_done | pad)
             cur_batch = jax.tree.map(lambda a: a[sel], cur_batch)
             lanes = np.where(pad, -1, lanes[sel])
-    return _finish_jit(final, batch, prm, static)
+    return _finish_jit(place(final), place(batch), prm, static)
 
 
-def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions()) -> BatchSolution:
+def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions(), *, mesh=None) -> BatchSolution:
     """Solve a padded batch with the jitted, vmapped solver.
 
     With ``options.chunk_iterations`` (the default) the solve runs in chunks of that many
@@ -229,16 +231,21 @@ def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions()) -> Batc
     Args:
       batch: host (numpy) or device batch from :func:`lgpjax.nlp.batch.build_batch`.
       options: solver configuration; ``options.block_size`` must divide the padded steps.
+      mesh: optional one-axis device mesh (:func:`lgpjax.nlp.sharding.batch_mesh`): the
+        batch is split over its devices (its size must be a multiple of the device count).
 
     Returns:
       :class:`BatchSolution` of device arrays (float64 when ``options.dtype == "float64"``).
     """
     _check_blocks(batch, options)
+    if mesh is not None and batch.init.shape[0] % mesh.devices.size:
+        raise ConfigError(f"a batch of {batch.init.shape[0]} problems cannot be split over {mesh.devices.size} devices")
     with jax.enable_x64(options.dtype == "float64"):
         device_batch = to_device(batch, options.dtype)
         if options.chunk_iterations is None or batch.init.shape[0] == 1:
-            return _solve_jit(device_batch, options.params(), options.static)
-        return _solve_compacting(device_batch, options)
+            placed = device_batch if mesh is None else shard(device_batch, mesh)
+            return _solve_jit(placed, options.params(), options.static)
+        return _solve_compacting(device_batch, options, mesh)
 
 
 def _solution(problem: NLPProblem, out: BatchSolution, j: int, seconds: float, warnings: tuple[str, ...]) -> NLPSolution:
@@ -266,6 +273,7 @@ def solve_problems(
     *,
     bucket: Bucket | None = None,
     batch_size: int | None = None,
+    mesh=None,
 ) -> list[NLPSolution]:
     """Solve NLPs in one padded batch with :func:`solve`; results in input order.
 
@@ -277,7 +285,8 @@ def solve_problems(
         of the problems). Fixing it (and ``batch_size``) for a whole run compiles the
         solver once.
       batch_size: padded batch width (default: the next power of two of the number of
-        problems times ``starts``); must hold them all.
+        problems times ``starts``, times the device count with a mesh); must hold them all.
+      mesh: optional device mesh to split the batch over (:mod:`lgpjax.nlp.sharding`).
 
     Returns:
       One :class:`NLPSolution` per problem. ``time_s`` is the batch's wall time (host
@@ -291,11 +300,11 @@ def solve_problems(
     expanded, owner = expand_starts(problems, options.starts)
     bucket = bucket_for(expanded, options.step_multiple) if bucket is None else bucket
     n = len(expanded)
-    width = pow2_at_least(n) if batch_size is None else int(batch_size)
+    width = padded_width(n, mesh) if batch_size is None else int(batch_size)
     if width < n:
         raise ConfigError(f"batch_size={batch_size} cannot hold {n} problems ({len(problems)} x {options.starts} starts)")
     batch = take(build_batch(expanded, bucket), np.concatenate([np.arange(n), np.zeros(width - n, int)]))
-    out = jax.device_get(solve(batch, options))
+    out = jax.device_get(solve(batch, options, mesh=mesh))
     elapsed = (time.perf_counter() - start) / len(problems)
     results: list[NLPSolution | None] = [None] * len(problems)
     iterations = [0] * len(problems)

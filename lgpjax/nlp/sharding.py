@@ -1,0 +1,60 @@
+"""Spreading a batch of NLPs over several devices with JAX's own sharding (``jax.sharding``).
+
+The solver's work is independent per problem (the batch-level loop conditions are
+reductions over the batch), so the batch axis is split over a one-axis device mesh
+(``"batch"``) and ``jit`` partitions every vmapped computation across the devices, with the
+few batch-wide reductions (``any running?``) as cross-device all-reduces. On one host
+this uses all GPUs (or, with ``XLA_FLAGS=--xla_force_host_platform_device_count=K``, K CPU
+devices); across hosts, start every process with ``jax.distributed.initialize()`` and pass
+``jax.devices()`` (all hosts' devices) to :func:`batch_mesh`.
+
+Sharded results equal unsharded ones up to floating-point rounding (XLA may compile the
+per-device shards with other instruction orders).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from lgpjax.errors import ConfigError
+
+AXIS = "batch"
+
+
+def batch_mesh(devices: int | Sequence | None = None):
+    """A one-axis mesh named ``"batch"`` over ``devices`` (an int: the first that many of
+    ``jax.devices()``; None: all of them)."""
+    import jax
+    from jax.sharding import Mesh
+
+    available = jax.devices()
+    if devices is None:
+        chosen = available
+    elif isinstance(devices, int):
+        if not 1 <= devices <= len(available):
+            raise ConfigError(f"devices={devices}: this process sees {len(available)} device(s): {available}")
+        chosen = available[:devices]
+    else:
+        chosen = list(devices)
+        if not chosen:
+            raise ConfigError("devices: an empty list of devices")
+    return Mesh(np.asarray(chosen), (AXIS,))
+
+
+def shard(tree, mesh):
+    """Place every leaf of ``tree`` (leading axis = batch) split along the batch over ``mesh``."""
+    import jax
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    sharding = NamedSharding(mesh, PartitionSpec(AXIS))
+    return jax.tree.map(lambda a: jax.device_put(a, sharding), tree)
+
+
+def padded_width(n: int, mesh=None) -> int:
+    """The batch width for ``n`` problems: a power of two (times the device count with a mesh)."""
+    from lgpjax.nlp.batch import pow2_at_least
+
+    d = 1 if mesh is None else int(mesh.devices.size)
+    return d * pow2_at_least(-(-n // d))
