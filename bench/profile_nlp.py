@@ -3,44 +3,48 @@
 Usage::
 
     python bench/profile_nlp.py [--problems mixed|single] [--n 64] [--dtype float64]
-        [--block-size 2] [--linear-solver scan|cyclic|lapack] [--out out/profile_nlp] [--no-trace] [--json PATH]
+        [--linear-solver scan|steps|kernel|cyclic] [--block-size 2] [--out out/profile_nlp] [--no-trace]
 
-Writes a trace of one solve (after compile) to ``--out`` (viewable in Perfetto /
-TensorBoard; the default lies under the git-ignored ``out/``), then prints:
+Writes a trace of one solve (after compile) to ``--out`` (Perfetto / TensorBoard; under the
+git-ignored ``out/``), then prints, for this bucket and batch width:
 
-* compile time of the solver for this bucket;
-* total solve time (after compile), and the host transfers (host->device batch,
-  device->host result) separately;
-* the stages of one Newton step, each jitted alone on the same batch and timed with
-  ``block_until_ready``: residuals + Jacobians + band assembly (``newton_system``),
-  factorisation + substitution (``solve_banded_batch``), the line search (merit at the
-  full step, which is all a step evaluates unless a problem rejects it; and at every
-  candidate, the worst case) and the outer (multiplier) update; multiplied by the iteration counts
-  the solve actually used, they estimate where the solve's time goes.
+* the solve's wall time after compile and its Newton steps (max and sum over the batch);
+* the stages of one Newton step, each jitted alone on the same batch: the band assembly
+  from the carried geometry, the banded solve, one line-search candidate (the geometry
+  with derivatives at ``x + dx``: the one disc pass a step costs), the outer update;
+  the sum of the stages times the batch's steps estimates where the solve's time goes;
+* a floor for one Newton step: the bytes the step must move at least (the iterate, the
+  bands written and read once, the disc data read once, the geometry written once) over
+  a memory bandwidth (``--bandwidth``, bytes/s), and its flops (about 60 per disc and step
+  for the soft-min with derivatives, 80 per step for the banded solve) over ``--flops``.
 
-The stage functions are the solver's own (``lgpjax.nlp.solver`` / ``banded``); the
-trace shows the same stages under ``jax.named_scope`` names (residuals, jacobians,
-factorisation, back_substitution, line_search).
+The stage functions are the solver's own (``lgpjax.nlp.newton``); the trace shows them
+under the ``jax.named_scope`` names assembly, linear_solve, line_search and outer_update.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
+import sys
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from lgpjax.nlp import banded, solver
-from lgpjax.nlp.batch import build_batch
-from lgpjax.nlp.instances import mixed_batch_problems, single_benchmark_problem
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from bench.nlp import hardware  # noqa: E402
+from lgpjax.lgp.instances import mixed_batch_problems, single_benchmark_problem  # noqa: E402
+from lgpjax.nlp import SolverOptions, newton  # noqa: E402
+from lgpjax.nlp.batch import build_batch, to_device  # noqa: E402
+from lgpjax.nlp.solver import solve  # noqa: E402
 
 
-def _time(fn, *args, repeat: int = 5) -> float:
+def _time(fn, *args, repeat: int = 10) -> float:
     """Median wall time (s) of ``fn(*args)`` after one warm-up call."""
     jax.block_until_ready(fn(*args))
     times = []
@@ -54,112 +58,75 @@ def _time(fn, *args, repeat: int = 5) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--problems", choices=("mixed", "single"), default="mixed")
-    parser.add_argument("--n", type=int, default=64, help="number of problems (mixed) or copies (single)")
+    parser.add_argument("--n", type=int, default=64)
     parser.add_argument("--dtype", choices=("float64", "float32"), default="float64")
+    parser.add_argument("--linear-solver", default="scan")
     parser.add_argument("--block-size", type=int, default=2)
-    parser.add_argument("--linear-solver", choices=("scan", "cyclic", "lapack"), default="scan")
-    parser.add_argument("--step-multiple", type=int, default=64)
-    parser.add_argument("--out", default="out/profile_nlp", help="trace directory (git-ignored by default)")
+    parser.add_argument("--out", default=str(ROOT / "out" / "profile_nlp"))
     parser.add_argument("--no-trace", action="store_true")
-    parser.add_argument("--json", default=None, help="also write the numbers to this JSON file")
+    parser.add_argument("--bandwidth", type=float, default=10e9, help="memory bandwidth for the floor (bytes/s)")
+    parser.add_argument("--flops", type=float, default=20e9, help="arithmetic rate for the floor (flop/s)")
+    parser.add_argument("--json", default=None, help="write the table as JSON here")
     args = parser.parse_args()
 
-    if args.problems == "single":
-        problems = [single_benchmark_problem()] * args.n
+    hw = hardware()
+    if args.problems == "mixed":
+        problems = mixed_batch_problems(args.n, 0, ("static", "window", "moving"))
     else:
-        problems = mixed_batch_problems(args.n)
-    opts = solver.SolverOptions(
-        dtype=args.dtype, block_size=args.block_size, step_multiple=args.step_multiple, linear_solver=args.linear_solver
-    )
-    host_batch = build_batch(problems, step_multiple=args.step_multiple)
-    S, K, M = host_batch.bucket
-    report: dict = {
-        "device": str(jax.devices()[0]),
-        "platform": platform.processor() or platform.machine(),
-        "problems": args.problems,
-        "n": len(problems),
-        "bucket": [S, K, M],
-        "dtype": args.dtype,
-        "block_size": args.block_size,
-        "mean_T": float(np.mean([p.T for p in problems])),
-    }
-
+        problems = [single_benchmark_problem(k) for k in range(args.n)]
+    options = SolverOptions(dtype=args.dtype, linear_solver=args.linear_solver, block_size=args.block_size)
+    host_batch = build_batch(problems)
+    N, S = host_batch.init.shape[:2]
+    M = host_batch.obs_mask.shape[1] + host_batch.mov_mask.shape[1]
+    print(f"hardware: {hw['cpu']}, {hw['cpu_count']} CPUs; {hw['devices']}")
+    print(f"profile: {N} NLPs ({args.problems}), padded steps {S}, discs {M}, {args.dtype}, "
+          f"{args.linear_solver} (block {args.block_size})")
     with jax.enable_x64(args.dtype == "float64"):
+        batch = to_device(host_batch, args.dtype)
         start = time.perf_counter()
-        batch = jax.block_until_ready(solver.to_device(host_batch, args.dtype))
-        report["host_to_device_s"] = time.perf_counter() - start
-
-        start = time.perf_counter()
-        compiled = solver._solve_jit.lower(batch, opts).compile()
-        report["compile_s"] = time.perf_counter() - start
-
-        report["solve_s"] = _time(compiled, batch)
-        out = jax.block_until_ready(compiled(batch))
-        start = time.perf_counter()
-        host_out = jax.device_get(out)
-        report["device_to_host_s"] = time.perf_counter() - start
-        iterations = np.asarray(host_out.iterations)
-        outer = np.asarray(host_out.outer_iterations)
-        report["newton_steps_max"] = int(iterations.max())
-        report["newton_steps_mean"] = float(iterations.mean())
-        report["outer_max"] = int(outer.max())
-        report["statuses"] = {name: int(np.sum(host_out.status == i)) for i, name in enumerate(solver.STATUS_NAMES)}
-
+        out = jax.block_until_ready(solve(batch, options))
+        first = time.perf_counter() - start
+        solve_s = _time(lambda b: solve(b, options), batch, repeat=3)
         if not args.no_trace:
-            os.makedirs(args.out, exist_ok=True)
             with jax.profiler.trace(args.out):
-                jax.block_until_ready(compiled(batch))
-            report["trace_dir"] = os.path.abspath(args.out)
-
-        # --- stages of one Newton step, jitted alone on the same batch -------------------
-        state = jax.vmap(lambda p: solver._init_state(p, opts))(batch)
-        state = state._replace(exact=jnp.ones_like(state.exact))
-        system = jax.jit(jax.vmap(lambda s, p: solver.newton_system(s.x, s, p, opts.hessian)))
-        D, L1, L2, grad, _ = system(state, batch)
-        linear = jax.jit(lambda d, l1, l2, g: banded.solve_banded_batch(d + 1e-6 * jnp.eye(2), l1, l2, g, opts.block_size, opts.linear_solver))
-        dx = linear(D, L1, L2, grad)
-        alphas = 0.5 ** jnp.arange(opts.line_search_steps, dtype=D.dtype)
-        search = jax.jit(jax.vmap(lambda s, p, d: solver.line_merits(s, p, d, alphas[:1])))
-        search_all = jax.jit(jax.vmap(lambda s, p, d: solver.line_merits(s, p, d, alphas)))
-        update = jax.jit(jax.vmap(lambda s, p: solver._outer_update(s, p, opts)))
-        step = jax.jit(lambda s, b: solver._newton_step_batch(s, b, opts))
+                jax.block_until_ready(solve(batch, options))
+        steps = np.asarray(out.iterations)
+        static = options.static
+        prm = jax.tree.map(lambda v: jnp.asarray(v, batch.init.dtype), options.params())
+        state = jax.jit(lambda b: jax.vmap(lambda p: newton.init_state(p, prm, static))(b))(batch)
+        assemble = jax.jit(lambda st, b: jax.vmap(lambda s, p: newton.damped_system(s, p, static))(st, b))
+        D, L1, L2, g = assemble(state, batch)
+        linear = jax.jit(lambda D, L1, L2, g: newton.solve_bands(D, L1, L2, g, static))
+        dx = -linear(D, L1, L2, g)
+        candidate = jax.jit(lambda st, b, d: jax.vmap(lambda s, p, dd: newton.geometry_of(s.x + dd, p, static))(st, b, d))
+        outer = jax.jit(lambda st, b: jax.vmap(lambda s, p: newton.outer_update(s, p, prm))(st, b))
         stages = {
-            "residuals_jacobians_assembly": _time(system, state, batch),
-            "factorisation_and_substitution": _time(linear, D, L1, L2, grad),
-            "line_search": _time(search, state, batch, dx),
-            "line_search_all_candidates": _time(search_all, state, batch, dx),
-            "whole_newton_step": _time(step, state, batch),
-            "outer_update": _time(update, state, batch),
+            "assembly": _time(assemble, state, batch),
+            "linear_solve": _time(linear, D, L1, L2, g),
+            "line_search_candidate": _time(candidate, state, batch, dx),
+            "outer_update": _time(outer, state, batch),
         }
-    report["stage_s_per_call"] = stages
-    steps, n_outer = report["newton_steps_max"], report["outer_max"]
-    estimate = {
-        name: t * (n_outer if name == "outer_update" else steps)
-        for name, t in stages.items()
-        if name not in ("whole_newton_step", "line_search_all_candidates")
-    }
-    report["stage_s_estimated_in_solve"] = estimate
-
-    print(f"device {report['device']}  {report['n']} {args.problems} problems  bucket (S, K, M) = {S, K, M}  "
-          f"dtype {args.dtype}  block {args.block_size}")
-    print(f"compile                      {report['compile_s']:9.3f} s")
-    print(f"solve (after compile)        {report['solve_s'] * 1e3:9.2f} ms  "
-          f"({report['solve_s'] / len(problems) * 1e3:.3f} ms per problem; "
-          f"{steps} Newton steps, {n_outer} outer iterations for the slowest problem)")
-    print(f"host -> device               {report['host_to_device_s'] * 1e3:9.2f} ms")
-    print(f"device -> host               {report['device_to_host_s'] * 1e3:9.2f} ms")
-    print("per call (stage jitted alone)       per call    x count = est. in solve")
+        step_s = stages["assembly"] + stages["linear_solve"] + stages["line_search_candidate"]
+    item = 8 if args.dtype == "float64" else 4
+    bytes_step = N * item * (2 * S * 2 + 2 * 10 * S + M * (S + 1) * 2 + 9 * S)
+    flops_step = N * (60 * M * (S + 1) + 80 * 2 * S + 100 * S)
+    floor = max(bytes_step / args.bandwidth, flops_step / args.flops)
+    print(f"  solve: first call {first:.2f} s, after compile {solve_s:.3f} s; Newton steps max {steps.max()}, "
+          f"sum {steps.sum()} (mean {steps.mean():.1f})")
     for name, t in stages.items():
-        est = estimate.get(name)
-        tail = f"  {est * 1e3:9.2f} ms" if est is not None else ""
-        print(f"  {name:32s} {t * 1e3:8.3f} ms{tail}")
-    print(f"statuses {report['statuses']}")
-    if not args.no_trace:
-        print(f"trace written to {report['trace_dir']}")
+        print(f"  {name:>22}: {t * 1e3:8.3f} ms per call ({t / N * 1e6:7.1f} us per problem)")
+    print(f"  one Newton step (assembly + solve + one candidate): {step_s * 1e3:.3f} ms; x max steps "
+          f"{steps.max()} = {step_s * steps.max():.3f} s (the uncompacted batch), the solve took {solve_s:.3f} s")
+    print(f"  floor of one step: {bytes_step / 1e6:.2f} MB at {args.bandwidth / 1e9:.0f} GB/s and "
+          f"{flops_step / 1e6:.1f} Mflop at {args.flops / 1e9:.0f} Gflop/s -> {floor * 1e3:.3f} ms; "
+          f"measured / floor = {step_s / floor:.1f}x")
+    record = {"command": " ".join(["python", *sys.argv]), "hardware": hw, "n": N, "steps_padded": S, "discs": M,
+              "dtype": args.dtype, "linear_solver": args.linear_solver, "first_call_s": first, "solve_s": solve_s,
+              "newton_steps_max": int(steps.max()), "newton_steps_sum": int(steps.sum()), "stage_s": stages,
+              "step_s": step_s, "floor_step_s": floor, "bytes_step": bytes_step, "flops_step": flops_step}
     if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as fh:
-            json.dump(report, fh, indent=2)
+        Path(args.json).write_text(json.dumps(record, indent=1) + "\n")
+        print(f"saved {args.json}")
 
 
 if __name__ == "__main__":

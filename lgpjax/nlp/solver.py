@@ -36,7 +36,7 @@ import numpy as np
 from lgpjax.errors import ConfigError
 from lgpjax.nlp import terms
 from lgpjax.nlp.compile_cache import enable_compile_cache
-from lgpjax.nlp.batch import Bucket, ProblemBatch, bucket_for, build_batch, pow2_at_least, take, to_device
+from lgpjax.nlp.batch import Bucket, ProblemBatch, bucket_for, build_batch, take, to_device
 from lgpjax.nlp.multistart import expand_starts
 from lgpjax.nlp.newton import SolverState, init_state, newton_step_batch, outer_update
 from lgpjax.nlp.options import SolverOptions, SolverParams, SolverStatic
@@ -161,7 +161,7 @@ def _finish_jit(state: SolverState, batch: ProblemBatch, prm: SolverParams, stat
 
 def compiled_variants() -> int:
     """Number of compiled variants of the solver's jitted functions (for no-recompile checks)."""
-    return sum(f._cache_size() for f in (_solve_jit, _init_jit, _ticks_jit, _finish_jit))
+    return sum(f._cache_size() for f in (_solve_jit, _init_jit, _ticks_jit, _finish_jit, _compact_jit, _store_jit))
 
 
 def _check_blocks(batch: ProblemBatch, options: SolverOptions) -> None:
@@ -182,42 +182,54 @@ def solve_device(batch: ProblemBatch, options: SolverOptions = SolverOptions()) 
     return _solve_jit(batch, options.params(), options.static)
 
 
-def _solve_compacting(batch: ProblemBatch, options: SolverOptions, mesh=None) -> BatchSolution:
-    """:func:`solve` in chunks of ``options.chunk_iterations`` batch steps, compacting between chunks.
+@partial(jax.jit, static_argnums=3)
+def _compact_jit(state: SolverState, batch: ProblemBatch, lanes: Array, width: int):
+    """The running lanes first (stable order), cut to ``width``; the lanes past them are frozen padding (-1)."""
+    running = ~state.inner_done & (lanes >= 0)
+    sel = jnp.argsort(~running, stable=True)[:width]
+    pad = ~running[sel]
+    take_ = lambda a: a[sel]  # noqa: E731
+    state = jax.tree.map(take_, state)
+    state = state._replace(done=state.done | pad, inner_done=state.inner_done | pad)
+    return state, jax.tree.map(take_, batch), jnp.where(pad, -1, lanes[sel])
 
-    After each chunk the problems that stopped running are stored (host side) and the
-    running ones are gathered into a smaller batch, its size padded to a power of two with
-    frozen (``done``) copies, whenever that size is below the current one.
+
+@jax.jit
+def _store_jit(final: SolverState, state: SolverState, lanes: Array) -> SolverState:
+    """``final[lanes] = state`` for the real lanes (padding lanes, -1, are dropped)."""
+    idx = jnp.where(lanes >= 0, lanes, final.x.shape[0])
+    return jax.tree.map(lambda f, s: f.at[idx].set(s, mode="drop"), final, state)
+
+
+def _solve_compacting(batch: ProblemBatch, options: SolverOptions, mesh=None) -> BatchSolution:
+    """:func:`solve` in chunks of ``options.chunk_iterations`` batch steps, compacting on the device between chunks.
+
+    After each chunk every lane's state is stored at its problem's index of a full-width
+    state, the number of problems still running is read (one scalar), and when it fits
+    a smaller width (a power of two; times the device count with a mesh) the running
+    lanes are gathered into a batch of that width (on the device: no array leaves it).
     """
     static, prm = options.static, options.params()
-    host = lambda tree: jax.tree.map(np.asarray, jax.device_get(tree))  # noqa: E731
     place = (lambda tree: tree) if mesh is None else (lambda tree: shard(tree, mesh))  # noqa: E731
-    full_batch = host(batch)
-    state = host(_init_jit(place(batch), prm, static))
-    final = jax.tree.map(np.array, state)  # writable copy, filled as problems stop
-    lanes = np.arange(full_batch.init.shape[0])  # original index of each lane; -1 = padding
-    cur_batch = full_batch
+    batch = place(batch)
+    final = _init_jit(batch, prm, static)
+    state, cur_batch = final, batch
+    lanes = place(jnp.arange(batch.init.shape[0], dtype=jnp.int32))
+    width = batch.init.shape[0]
     left = max_ticks(static)
     while True:
         ticks = min(options.chunk_iterations, left)
-        state = host(_ticks_jit(place(state), place(cur_batch), prm, static, ticks))
+        state = _ticks_jit(state, cur_batch, prm, static, ticks)
         left -= ticks
-        running = ~state.inner_done
-        stopped = ~running & (lanes >= 0) if left > 0 else lanes >= 0
-        for dst, src in zip(jax.tree.leaves(final), jax.tree.leaves(state)):
-            dst[lanes[stopped]] = src[stopped]
-        keep = np.nonzero(running & (lanes >= 0))[0]
-        if left <= 0 or keep.size == 0:
+        final = _store_jit(final, state, lanes)
+        running = int(jnp.sum(~state.inner_done & (lanes >= 0)))
+        if left <= 0 or running == 0:
             break
-        size = padded_width(keep.size, mesh)
-        if size < lanes.size:
-            sel = np.concatenate([keep, np.full(size - keep.size, keep[0])])
-            pad = np.arange(size) >= keep.size
-            state = jax.tree.map(lambda a: a[sel], state)
-            state = state._replace(done=state.done | pad, inner_done=state.inner_done | pad)
-            cur_batch = jax.tree.map(lambda a: a[sel], cur_batch)
-            lanes = np.where(pad, -1, lanes[sel])
-    return _finish_jit(place(final), place(batch), prm, static)
+        size = padded_width(running, mesh)
+        if size < width:
+            state, cur_batch, lanes = (place(t) for t in _compact_jit(state, cur_batch, lanes, size))
+            width = size
+    return _finish_jit(final, batch, prm, static)
 
 
 def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions(), *, mesh=None) -> BatchSolution:
