@@ -7,9 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lgpjax.nlp import banded, solver
-from lgpjax.nlp.batch import build_batch
-from lgpjax.nlp.problem import NLPProblem, Obstacle, Waypoint
+from lgpjax.nlp import banded
+from nlp_merit_point import MeritPoint
 
 
 @pytest.fixture(autouse=True)
@@ -60,7 +59,7 @@ def test_blocks_reproduce_the_dense_band(block_size):
     np.testing.assert_array_equal(banded.blocks_to_dense(A, C), dense_from_bands(D, L1, L2))
 
 
-@pytest.mark.parametrize("block_size", [2, 4, 8, 16])
+@pytest.mark.parametrize("block_size", [2, 4, pytest.param(8, marks=pytest.mark.slow), pytest.param(16, marks=pytest.mark.slow)])
 def test_block_cholesky_solve_matches_dense_solve(block_size):
     rng = np.random.default_rng(10 + block_size)
     S = 48
@@ -76,7 +75,7 @@ def test_block_cholesky_under_vmap_matches_dense_solve():
     bands = [random_bands(rng, 16) for _ in range(3)]
     D, L1, L2 = (np.stack(x) for x in zip(*bands))
     rhs = rng.normal(size=(3, 16, 2))
-    z = jax.jit(jax.vmap(lambda d, l1, l2, r: banded.solve_banded(d, l1, l2, r, 4)))(D, L1, L2, rhs)
+    z = jax.jit(jax.vmap(lambda d, l1, l2, r: banded.solve_banded(d, l1, l2, r, 2)))(D, L1, L2, rhs)
     for i in range(3):
         ref = np.linalg.solve(dense_from_bands(D[i], L1[i], L2[i]), rhs[i].ravel())
         np.testing.assert_allclose(np.asarray(z[i]).ravel(), ref, rtol=1e-8, atol=1e-12)
@@ -84,23 +83,15 @@ def test_block_cholesky_under_vmap_matches_dense_solve():
 
 @pytest.mark.parametrize("hessian", ["newton", "gauss_newton"])
 def test_real_damped_newton_matrix_solve_matches_dense_solve(hessian):
-    prob = NLPProblem(
-        "real",
-        (0.0, -1.5),
-        40,
-        (Waypoint(20, (1.5, 0.0), 0.7), Waypoint(40, (-1.0, 1.0), 0.5)),
-        (Obstacle((0.0, 0.0), 0.8), Obstacle((1.0, -1.0), 0.25), Obstacle((-0.8, 1.6), 0.3)),
-    )
-    batch = build_batch([prob], step_multiple=16)
-    p = jax.tree.map(lambda a: jnp.asarray(a[0]), solver.to_device(batch))
-    st = solver._init_state(p, solver.SolverOptions(step_multiple=16))
-    D, L1, L2, grad, _ = jax.jit(solver.newton_system, static_argnums=3)(p.init, st, p, hessian)
-    D = D + 1e-4 * jnp.eye(2)
-    z = jax.jit(banded.solve_banded, static_argnums=4)(D, L1, L2, grad, 8)
-    H = dense_from_bands(*(np.asarray(a) for a in (D, L1, L2)))
-    ref = np.linalg.solve(H, np.asarray(grad).ravel())
+    """The damped Newton matrix of a real merit (static, windowed and moving discs, holds; padded steps)."""
+    point = MeritPoint(0)
+    D, L1, L2, grad, _ = point.system(hessian)
+    D = D + 1e-4 * np.eye(2)
+    z = jax.jit(banded.solve_banded, static_argnums=4)(*(jnp.asarray(a) for a in (D, L1, L2, grad)), 2)
+    H = dense_from_bands(D, L1, L2)
+    want = np.linalg.solve(H, grad.ravel())
     assert np.linalg.cond(H) > 1e4  # a realistically ill-conditioned matrix
-    np.testing.assert_allclose(np.asarray(z).ravel(), ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max())
+    np.testing.assert_allclose(np.asarray(z).ravel(), want, rtol=1e-7, atol=1e-9 * np.abs(want).max())
 
 
 def test_block_size_must_divide_steps():
@@ -146,9 +137,9 @@ def test_batched_batch_last_solve_matches_dense_solve(block_size, method):
         np.testing.assert_allclose(np.asarray(z[i]).ravel(), ref, rtol=1e-8, atol=1e-10 * np.abs(ref).max())
 
 
-@pytest.mark.parametrize("S, block_size", [(12, 2)])
+@pytest.mark.parametrize("S, block_size", [(6, 2)])
 def test_cyclic_reduction_matches_dense_solve(S, block_size):
-    """Block cyclic reduction (6 blocks, padded to 8) vs the dense solve, batched and single."""
+    """Block cyclic reduction (3 blocks, padded to 4) vs the dense solve, batched and single."""
     rng = np.random.default_rng(40 + S)
     N = 3
     bands = [random_bands(rng, S, scale=rng.uniform(0.1, 10)) for _ in range(N)]
@@ -160,5 +151,6 @@ def test_cyclic_reduction_matches_dense_solve(S, block_size):
     for i in range(N):
         ref = np.linalg.solve(dense_from_bands(D[i], L1[i], L2[i]), rhs[i].ravel())
         np.testing.assert_allclose(np.asarray(z[i]).ravel(), ref, rtol=1e-8, atol=1e-10 * np.abs(ref).max())
-    one = jax.jit(banded.solve_banded, static_argnums=(4, 5))(*(jnp.asarray(a[0]) for a in (D, L1, L2, rhs)), block_size, "cyclic")
+    one = jax.jit(banded.solve_banded, static_argnums=(4, 5))(*(jnp.asarray(a[0]) for a in (D, L1, L2, rhs)),
+                                                              block_size, "cyclic")
     np.testing.assert_allclose(np.asarray(one), np.asarray(z[0]), rtol=1e-12, atol=1e-14)

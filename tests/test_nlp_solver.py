@@ -1,253 +1,310 @@
-"""The batched AL Newton solver (lgpjax.nlp.solver) on hand-checkable instances vs independent numpy references."""
+"""Behaviour of the batched JAX solver through its public API (lgpjax.nlp.solve_problems / solve / solve_device).
+
+Every solve uses one of a few fixed shapes (``nlp_reference.SMALL`` at width 1,
+``nlp_reference.BIG`` at width 8, one compacting width-2 solve, one float32 solve), so the
+whole file compiles the solver a handful of times.
+"""
 
 from __future__ import annotations
 
-import dataclasses
+from dataclasses import replace
 
 import jax
 import numpy as np
 import pytest
 
-from lgpjax.errors import ConfigError
-from lgpjax.nlp import solver
-from lgpjax.nlp.batch import build_batch
-from lgpjax.nlp.problem import NLPProblem, Obstacle, Waypoint, Weights
-from lgpjax.nlp.solver import SolverOptions, solve, solve_problems
-
-OPTS = SolverOptions(step_multiple=32)
-
-
-# --- plain numpy reference of issue 3's NLP ------------------------------------------------
-
-
-def np_distance(prob: NLPProblem, X: np.ndarray) -> np.ndarray:
-    if not prob.obstacles:
-        return np.full(len(X), np.inf)
-    c = np.array([o.center for o in prob.obstacles])
-    r = np.array([o.radius for o in prob.obstacles])
-    d = np.linalg.norm(X[:, None, :] - c[None], axis=-1) - r - prob.robot_radius
-    g = prob.weights.gamma
-    return -np.log(np.sum(np.exp(-g * d), axis=1)) / g
-
-
-def np_cost(prob: NLPProblem, X: np.ndarray) -> float:
-    x0 = np.asarray(prob.x0, float)
-    ext = np.vstack([x0, x0, X])
-    w, dt = prob.weights, prob.dt
-    acc = ext[2:] - 2 * ext[1:-1] + ext[:-2]
-    vel = ext[2:] - ext[1:-1]
-    f = w.acceleration * dt * np.sum(acc**2) / dt**4 + w.velocity * dt * np.sum(vel**2) / dt**2
-    return float(f + w.obstacle * dt * np.sum(np.exp(-w.alpha * np_distance(prob, X))))
+import nlp_reference as ref
+from lgpjax.errors import ConfigError, LgpjaxError
+from lgpjax.lgp import instances
+from lgpjax.nlp import (
+    STATUS_NAMES,
+    Bucket,
+    NLPProblem,
+    Obstacle,
+    ProblemError,
+    SolverOptions,
+    Waypoint,
+    Weights,
+    build_batch,
+    solve,
+    solve_device,
+    solve_problems,
+    to_device,
+)
+from lgpjax.nlp import multistart, solver
+from lgpjax.nlp.problem import DEFAULT_TOL
 
 
-def np_h(prob: NLPProblem, X: np.ndarray) -> np.ndarray:
-    return np.array([np.linalg.norm(X[wp.t - 1] - np.asarray(wp.center)) - wp.radius for wp in prob.waypoints])
-
-
-def np_g(prob: NLPProblem, X: np.ndarray) -> np.ndarray:
-    return prob.margin - np_distance(prob, X)
-
-
-def fd_gradient(fn, X: np.ndarray, h: float = 1e-6) -> np.ndarray:
-    grad = np.zeros(X.size)
-    flat = X.ravel()
-    for i in range(X.size):
-        e = np.zeros(X.size)
-        e[i] = h
-        grad[i] = (fn((flat + e).reshape(X.shape)) - fn((flat - e).reshape(X.shape))) / (2 * h)
-    return grad
-
-
-def min_accel_on_circle(prob: NLPProblem) -> tuple[float, np.ndarray]:
-    """Dense reference without obstacles, one goal circle at T: min over the goal angle of the
-    equality-constrained least squares (x_T fixed on the circle), by grid + golden section."""
-    T = prob.T
-    (wp,) = prob.waypoints
-    c, r = np.asarray(wp.center), wp.radius
-    base = np.zeros((T, 2))
-
-    def res(X):
-        x0 = np.asarray(prob.x0, float)
-        ext = np.vstack([x0, x0, X])
-        w, dt = prob.weights, prob.dt
-        acc = np.sqrt(w.acceleration * dt) / dt**2 * (ext[2:] - 2 * ext[1:-1] + ext[:-2])
-        vel = np.sqrt(w.velocity * dt) / dt * (ext[2:] - ext[1:-1])
-        return np.concatenate([acc.ravel(), vel.ravel()])
-
-    r0 = res(base)
-    M = np.stack([res(e.reshape(T, 2)) - r0 for e in np.eye(2 * T)], axis=1)  # linear map
-    free, fixed = M[:, : 2 * (T - 1)], M[:, 2 * (T - 1) :]
-
-    def best(theta):
-        q = c + r * np.array([np.cos(theta), np.sin(theta)])
-        z, *_ = np.linalg.lstsq(free, -(r0 + fixed @ q), rcond=None)
-        X = np.vstack([z.reshape(T - 1, 2), q])
-        return np.sum(res(X) ** 2), X
-
-    grid = np.linspace(0, 2 * np.pi, 721)
-    k = int(np.argmin([best(t)[0] for t in grid]))
-    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, 720)]
-    for _ in range(80):
-        m1, m2 = lo + (hi - lo) * 0.382, lo + (hi - lo) * 0.618
-        if best(m1)[0] < best(m2)[0]:
-            hi = m2
-        else:
-            lo = m1
-    return best(0.5 * (lo + hi))
-
-
-# --- instances -----------------------------------------------------------------------------
-
-
-def corridor_problem(pid: str = "corridor", T: int = 40, w_obs: float = 1e3) -> NLPProblem:
+def small_gamma_problem() -> NLPProblem:
+    """gamma 0.5 (a very soft min: two discs far apart still lower d by up to 1.4 m) and alpha 1, feasible."""
     return NLPProblem(
-        pid,
-        (0.0, -1.5),
-        T,
-        (Waypoint(T // 2, (1.6, 0.2), 0.6), Waypoint(T, (-1.2, 1.3), 0.5)),
-        (Obstacle((0.0, 0.0), 0.8), Obstacle((1.1, -1.0), 0.25), Obstacle((-1.0, -0.6), 0.3), Obstacle((0.3, 1.5), 0.3)),
-        weights=Weights(obstacle=w_obs),
+        id="soft", x0=(0.0, -1.5), T=60,
+        waypoints=(Waypoint(30, (1.0, 0.5), 0.4, t_end=34), Waypoint(60, (2.6, 1.2), 0.3)),
+        obstacles=(Obstacle((0.9, -0.6), 0.2), Obstacle((-2.8, 2.8), 0.3, window=(10, 50))),
+        weights=Weights(gamma=0.5, alpha=1.0),
     )
 
 
-def small_problems() -> list[NLPProblem]:
-    rng = np.random.default_rng(0)
-    out = [corridor_problem("c40"), corridor_problem("c31", T=31), corridor_problem("c50", T=50)]
-    for i in range(3):
-        p = corridor_problem(f"shift{i}", T=int(rng.integers(25, 60)))
-        out.append(dataclasses.replace(p, x0=tuple(np.asarray(p.x0) + rng.uniform(-0.3, 0.3, 2))))
-    return out
-
-
-# --- tests ---------------------------------------------------------------------------------
-
-
-def test_no_obstacles_one_goal_matches_dense_reference():
-    prob = NLPProblem("free", (0.3, -1.0), 30, (Waypoint(30, (1.0, 1.5), 0.6),), (), weights=Weights(velocity=0.5))
-    (sol,) = solve_problems([prob], OPTS)
-    ref_cost, ref_X = min_accel_on_circle(prob)
-    assert sol.status == "solved" and sol.feasible
-    assert sol.max_violation <= 1e-4
-    assert sol.cost == pytest.approx(ref_cost, rel=2e-4)
-    assert sol.cost == pytest.approx(np_cost(prob, sol.trajectory[1:]), rel=1e-10)
-    np.testing.assert_allclose(sol.trajectory[1:], ref_X, atol=5e-3)
-    np.testing.assert_array_equal(sol.trajectory[0], prob.x0)
-
-
-@pytest.mark.parametrize("w_obs", [1e3, 1.0])
-def test_kkt_stationarity_with_obstacles(w_obs):
-    """grad f + sum lam_k grad h_k + sum lam_s grad g_s = 0 (numpy finite differences), lam_s >= 0, complementarity.
-
-    The straight path crosses the table; with w_obs = 1 the potential is too weak to keep
-    the path off it, so inequalities are active."""
-    prob = NLPProblem(
-        f"across-{w_obs}",
-        (0.05, -1.5),
-        40,
-        (Waypoint(40, (0.0, 1.7), 0.3),),
-        (Obstacle((0.0, 0.0), 0.8), Obstacle((1.2, 0.9), 0.25)),
-        weights=Weights(obstacle=w_obs),
-    )
-    batch = build_batch([prob], step_multiple=32)
-    out = jax.device_get(solve(batch, OPTS))
-    T = prob.T
-    X = np.asarray(out.x[0, :T])
-    assert solver.STATUS_NAMES[int(out.status[0])] == "solved"
-    lam_eq = np.asarray(out.lam_eq[0, : len(prob.waypoints)])
-    lam_in = np.asarray(out.lam_in[0, :T])
-    if w_obs == 1.0:
-        assert np.sum(lam_in > 1e-6) >= 1  # inequality constraints are active
-    assert np.all(lam_in >= 0)
-    g = np_g(prob, X)
-    assert np.max(g) <= 1e-3 and np.max(np.abs(np_h(prob, X))) <= 1e-3
-    assert np.max(np.abs(lam_in * g)) <= 1e-3 * max(1.0, lam_in.max())
-    grad_f = fd_gradient(lambda Y: np_cost(prob, Y), X)
-    grad_L = grad_f.copy()
-    for k in range(len(prob.waypoints)):
-        grad_L += lam_eq[k] * fd_gradient(lambda Y, k=k: np_h(prob, Y)[k], X)
-    for s in np.nonzero(lam_in)[0]:
-        grad_L += lam_in[s] * fd_gradient(lambda Y, s=s: np_g(prob, Y)[s], X)
-    assert np.max(np.abs(grad_L)) <= 1e-2 * np.max(np.abs(grad_f))
+def assert_same(a, b, *, atol: float, what: str = "") -> None:
+    """The same verdict, cost and trajectory."""
+    assert (a.id, a.status, a.feasible) == (b.id, b.status, b.feasible), what
+    np.testing.assert_allclose(a.trajectory, b.trajectory, atol=atol, rtol=0, err_msg=what)
+    assert a.cost == pytest.approx(b.cost, rel=max(atol, 1e-12)), what
+    assert a.max_violation == pytest.approx(b.max_violation, rel=1e-6, abs=max(atol, 1e-12)), what
 
 
 def test_batched_equals_one_by_one():
-    problems = small_problems()
-    together = solve_problems(problems, OPTS)
-    for prob, sol in zip(problems, together):
-        (alone,) = solve_problems([prob], OPTS)
-        assert alone.id == sol.id == prob.id
-        assert alone.status == sol.status
-        assert alone.iterations == sol.iterations
-        assert alone.cost == pytest.approx(sol.cost, rel=1e-9)
-        np.testing.assert_allclose(alone.trajectory, sol.trajectory, atol=1e-9)
+    problems = ref.skeleton_instances()
+    batched = ref.skeleton_batch_solutions()
+    for p, b in zip(problems, batched):
+        assert_same(b, ref.solve_alone(p), atol=1e-6, what=p.id)
 
 
-def test_compaction_gives_the_uncompacted_results():
-    problems = small_problems()
-    plain = solve_problems(problems, dataclasses.replace(OPTS, chunk_iterations=None))
-    # chunks of 3 steps: each batch shrinks (to 4, 2, 1 lanes) as its problems stop
-    chunked = solve_problems(problems, dataclasses.replace(OPTS, chunk_iterations=3))
-    assert len({sol.iterations for sol in plain}) > 2
-    for a, b in zip(plain, chunked):
-        assert a.id == b.id
-        assert a.status == b.status
-        # XLA's CPU code for another batch width may round differently (FMA contraction,
-        # fusion), which can move an inner-loop stop (a 1e-10 relative decrease test) by
-        # a step at a converged point; the solutions agree to rounding
-        assert abs(a.iterations - b.iterations) <= 2
-        assert a.cost == pytest.approx(b.cost, rel=1e-9)
-        np.testing.assert_allclose(a.trajectory, b.trajectory, atol=1e-8)
+def test_padding_never_changes_a_result():
+    """Alone at width 1 (bucket SMALL), alone in the bigger bucket BIG (8 copies), and beside other problems."""
+    problems = [small_gamma_problem(), replace(small_gamma_problem(), id="soft-alpha", weights=Weights(gamma=0.5, alpha=0.2)),
+                *ref.skeleton_instances()[3:6]]
+    alone = [ref.solve_alone(p) for p in problems]
+    big_alone = [ref.solve_batch([p])[0] for p in problems]
+    beside = ref.solve_batch(problems + list(ref.skeleton_instances()[:3]))
+    for a, b, c in zip(alone, big_alone, beside):
+        assert_same(a, b, atol=1e-8, what=a.id)
+        assert_same(a, c, atol=1e-8, what=a.id)
+        assert a.iterations == b.iterations == c.iterations
+    assert alone[0].feasible and alone[1].feasible  # the soft-min problems are real tests, not failures
+    assert alone[0].cost != pytest.approx(alone[1].cost, rel=1e-3)  # alpha matters
 
 
-def test_goal_inside_obstacle_is_infeasible_never_solved():
-    table = Obstacle((0.0, 0.0), 0.8)
-    bad = NLPProblem("bad", (0.0, -1.5), 40, (Waypoint(40, (0.0, 0.0), 0.5),), (table,))
-    good = dataclasses.replace(bad, id="good", waypoints=(Waypoint(40, (0.0, 0.0), 1.0),))
-    sol_bad, sol_good = solve_problems([bad, good], OPTS)
-    assert sol_bad.status == "infeasible" and not sol_bad.feasible
-    assert sol_bad.max_violation > 0.1  # the circle is 0.4 m inside the inflated disc
-    assert sol_good.status == "solved" and sol_good.feasible
+def test_reported_numbers_are_those_of_the_returned_trajectory():
+    """No false claims: cost, violation and feasibility recomputed in numpy from the trajectory."""
+    for p, s in zip(ref.skeleton_instances(), ref.skeleton_batch_solutions()):
+        assert s.trajectory.shape == (p.T + 1, 2)
+        np.testing.assert_array_equal(s.trajectory[0], p.x0)
+        assert s.cost == pytest.approx(ref.cost(p, s.trajectory), rel=1e-10)
+        assert s.max_violation == pytest.approx(ref.max_violation(p, s.trajectory), rel=1e-8, abs=1e-12)
+        assert s.feasible == (ref.max_violation(p, s.trajectory) <= DEFAULT_TOL)
+        assert s.status in STATUS_NAMES and (s.status != "solved" or s.feasible)
+        assert s.multipliers is not None and s.multipliers.equality.shape == (p.T,)
+        assert np.all(s.multipliers.inequality >= 0)
 
 
-def test_second_call_with_the_same_bucket_does_not_recompile():
-    problems = small_problems()
-    solve_problems(problems[:2], OPTS)
-    before = solver.solve_bucket_count()
-    shifted = [dataclasses.replace(p, id=p.id + "-b", x0=(p.x0[0] + 0.05, p.x0[1])) for p in problems[:2]]
-    solve_problems(shifted, OPTS)
-    assert solver.solve_bucket_count() == before
+def _lagrangian_gradients(p: NLPProblem, s) -> tuple[np.ndarray, np.ndarray]:
+    """Central differences of ``f`` and of ``L = f + sum lam_eq h + sum lam_in (margin - d)`` at the solution."""
+    x0 = s.trajectory[:1]
+    lam_eq, lam_in = s.multipliers.equality, s.multipliers.inequality
+
+    def f(x):
+        return ref.cost(p, np.vstack([x0, x]))
+
+    def lagrangian(x):
+        traj = np.vstack([x0, x])
+        return (f(x) + sum(lam_eq[t - 1] * h for t, h in ref.equalities(p, traj).items())
+                + sum(lam_in[t - 1] * g for t, g in ref.inequalities(p, traj).items()))
+
+    x = s.trajectory[1:]
+    grads = np.zeros((2,) + x.shape)
+    for k, fn in enumerate((f, lagrangian)):
+        for i in range(p.T):
+            for j in range(2):
+                e = np.zeros_like(x)
+                e[i, j] = 1e-6
+                grads[k, i, j] = (fn(x + e) - fn(x - e)) / 2e-6
+    return grads[0], grads[1]
 
 
-def test_float32_agrees_with_float64():
-    problems = small_problems()[:3]
-    s64 = solve_problems(problems, OPTS)
-    s32 = solve_problems(problems, dataclasses.replace(OPTS, dtype="float32"))
-    for a, b in zip(s64, s32):
-        assert b.feasible and b.max_violation <= 1e-3
-        assert b.cost == pytest.approx(a.cost, rel=1e-2)
+def test_reported_multipliers_satisfy_the_kkt_conditions():
+    """Stationarity of the Lagrangian with the reported multipliers (to 0.2 % of the cost gradient),
+    inequality multipliers >= 0 and only on (nearly) active constraints, none off the waypoint steps."""
+    hug = NLPProblem(  # a cheap obstacle term: the path hugs the disc, its inequality is active
+        id="hug", x0=(0.0, -1.0), T=30, waypoints=(Waypoint(30, (0.0, 1.0), 0.2),),
+        obstacles=(Obstacle((0.05, 0.0), 0.3), Obstacle((1.5, 0.0), 0.3, window=(5, 25))), weights=Weights(obstacle=10.0))
+    for p in (hug, ref.skeleton_instances()[1]):
+        s = ref.solve_alone(p)
+        assert s.feasible
+        grad_f, grad_l = _lagrangian_gradients(p, s)
+        assert np.abs(grad_l).max() <= 2e-3 * np.abs(grad_f).max(), (p.id, np.abs(grad_l).max(), np.abs(grad_f).max())
+        lam_in = s.multipliers.inequality
+        g = ref.inequalities(p, s.trajectory)
+        assert np.all(lam_in >= 0) and all(abs(g[t + 1]) <= 1e-3 for t in np.flatnonzero(lam_in > 0))
+        on_eq = {t for w in p.waypoints for t in range(w.t, w.last + 1)}
+        assert all(s.multipliers.equality[t - 1] == 0 for t in range(1, p.T + 1) if t not in on_eq)
+    assert np.count_nonzero(ref.solve_alone(hug).multipliers.inequality) >= 1  # an active inequality was checked
 
 
-@pytest.mark.parametrize("hessian", ["newton", "gauss_newton"])
-def test_other_hessian_models_reach_the_same_solution(hessian):
-    prob = corridor_problem(T=40)
-    (a,) = solve_problems([prob], OPTS)
-    (b,) = solve_problems([prob], dataclasses.replace(OPTS, hessian=hessian, outer_iterations=30))
-    assert b.feasible
-    assert b.cost == pytest.approx(a.cost, rel=2e-3)
+def test_compaction_equals_no_compaction():
+    """Default chunked solve (chunks of 32 Newton steps, finished problems dropped between chunks) of two
+    problems, one needing more than a chunk, vs each solved in one uncompacted call."""
+    problems = [ref.skeleton_instances()[0], ref.skeleton_instances()[7]]
+    compacted = solve_problems(problems, SolverOptions(chunk_iterations=32), bucket=ref.SMALL, batch_size=2)
+    plain = [ref.solve_alone(p) for p in problems]
+    its = sorted(s.iterations for s in plain)
+    assert its[0] <= 32 < its[1], its  # one stops in the first chunk, the other runs on compacted
+    for a, b in zip(compacted, plain):
+        assert_same(a, b, atol=1e-6, what=a.id)
+        assert a.iterations == b.iterations
 
 
-def test_padded_steps_do_not_change_the_solution():
-    prob = corridor_problem(T=40)
-    (a,) = solve_problems([prob], OPTS)
-    (b,) = solve_problems([prob], dataclasses.replace(OPTS, step_multiple=64))
-    assert a.cost == pytest.approx(b.cost, rel=1e-6)
-    np.testing.assert_allclose(a.trajectory, b.trajectory, atol=1e-5)
+def test_repeated_calls_and_traced_options_do_not_recompile():
+    p = ref.skeleton_instances()[1]
+    first = ref.solve_alone(p)
+    count = solver.compiled_variants()
+    again = ref.solve_alone(p)
+    assert solver.compiled_variants() == count
+    assert_same(first, again, atol=0.0)
+    loose = ref.solve_alone(p, replace(ref.FAST, tol=5e-2, cost_rtol=1e-2, mu_init=1e3))  # traced numbers only
+    assert solver.compiled_variants() == count
+    assert loose.iterations < first.iterations  # the traced values did reach the solver
+    other = replace(p, id="other", x0=(p.x0[0] + 0.05, p.x0[1]), init=None)
+    ref.solve_alone(other)
+    assert solver.compiled_variants() == count
 
 
-@pytest.mark.parametrize(
-    "field, value",
-    [("dtype", "float16"), ("block_size", 3), ("linear_solver", "dense"), ("violation_target", 2.0), ("block_size", 1), ("hessian", "bfgs"), ("tol", 0.0), ("outer_iterations", 0), ("chunk_iterations", 0)],
-)
-def test_bad_options_are_config_errors(field, value):
-    with pytest.raises(ConfigError, match=field):
+def test_float32_agrees_with_float64_on_an_easy_instance():
+    p = ref.skeleton_instances()[0]  # T = 70, 6 static discs, no moving one
+    f64 = ref.solve_alone(p)
+    # a tight bucket without a moving-disc slot (also the solver's Mm = 0 layout)
+    (f32,) = solve_problems([p], replace(ref.FAST, dtype="float32"), bucket=Bucket(72, 6, 0), batch_size=1)
+    assert f64.feasible and f32.feasible
+    np.testing.assert_allclose(f32.trajectory, f64.trajectory, atol=2e-3)
+    assert f32.cost == pytest.approx(f64.cost, rel=1e-3)
+    assert f32.max_violation == pytest.approx(ref.max_violation(p, f32.trajectory), abs=1e-5)
+    assert f32.cost == pytest.approx(ref.cost(p, f32.trajectory), rel=1e-5)
+
+
+def test_solve_and_solve_device_agree_with_solve_problems():
+    p = ref.skeleton_instances()[2]
+    want = ref.solve_alone(p)
+    batch = build_batch([p], ref.SMALL)
+    out = solve(batch, ref.FAST)
+    np.testing.assert_allclose(np.asarray(out.x)[0, : p.T], want.trajectory[1:], atol=1e-12)
+    assert STATUS_NAMES[int(out.status[0])] == want.status
+    with jax.enable_x64(True):
+        dev = solve_device(to_device(batch), ref.FAST)
+        np.testing.assert_allclose(np.asarray(dev.x)[0, : p.T], want.trajectory[1:], atol=1e-12)
+        assert float(dev.cost[0]) == pytest.approx(want.cost, rel=1e-12)
+        assert int(dev.iterations[0]) == want.iterations
+
+
+BAD_OPTIONS = [
+    (dict(outer_iterations=0), "outer_iterations"),
+    (dict(inner_iterations=2.5), "inner_iterations"),
+    (dict(line_search_steps=True), "line_search_steps"),
+    (dict(dtype="float16"), "dtype"),
+    (dict(linear_solver="dense"), "linear_solver"),
+    (dict(hessian="bfgs"), "hessian"),
+    (dict(block_size=3), "block_size"),
+    (dict(block_size=1), "block_size"),
+    (dict(chunk_iterations=0), "chunk_iterations"),
+    (dict(starts=0), "starts"),
+    (dict(tol=0.0), "tol"),
+    (dict(tol=float("nan")), "tol"),
+    (dict(tol=float("inf")), "tol"),
+    (dict(violation_target=1.5), "violation_target"),
+    (dict(mu_increase=1.0), "mu_increase"),
+    (dict(mu_init=1e6, mu_max=1e3), "mu_max"),
+    (dict(inner_rtol=1.0), "inner_rtol"),
+    (dict(mu_init_eq=-1.0), "mu_init_eq"),
+    (dict(damping_init=-1e-4), "damping_init"),
+    (dict(cost_rtol=0), "cost_rtol"),
+]
+
+
+@pytest.mark.parametrize("kwargs, field", BAD_OPTIONS, ids=[f for _, f in BAD_OPTIONS])
+def test_bad_solver_options_are_config_errors_naming_the_field(kwargs, field):
+    with pytest.raises(ConfigError, match=f"SolverOptions.{field}"):
+        SolverOptions(**kwargs)
+
+
+@pytest.mark.parametrize("field, value", [("violation_target", "0.1"), ("mu_increase", None), ("inner_rtol", "x"),
+                                          ("mu_max", "big"), ("mu_init_eq", "1e5")])
+def test_non_numbers_in_solver_options_are_config_errors(field, value):
+    with pytest.raises(ConfigError, match=f"SolverOptions.{field}"):
         SolverOptions(**{field: value})
+
+
+@pytest.mark.parametrize("field", ["tol", "chunk_iterations"])
+def test_booleans_in_solver_options_are_config_errors(field):
+    with pytest.raises(ConfigError, match=f"SolverOptions.{field}"):
+        SolverOptions(**{field: True})
+
+
+def test_bucket_and_batch_size_arguments_are_checked():
+    p = ref.skeleton_instances()[3]  # T = 100, 7 static discs, 1 moving
+    with pytest.raises(ProblemError, match=f"{p.id!r}.*does not fit bucket"):
+        solve_problems([p], ref.FAST, bucket=Bucket(64, 8, 1))  # too few steps
+    with pytest.raises(ProblemError, match="does not fit"):
+        solve_problems([p], ref.FAST, bucket=Bucket(128, 4, 1))  # too few static slots
+    with pytest.raises(ProblemError, match="does not fit"):
+        solve_problems([p], ref.FAST, bucket=Bucket(128, 8, 0))  # no moving slot
+    with pytest.raises(ConfigError, match="batch_size=1 cannot hold 2 problems"):
+        solve_problems([p, replace(p, id="q")], ref.FAST, bucket=ref.SMALL, batch_size=1)
+    with pytest.raises(ConfigError, match="batch_size=2 cannot hold 6 problems"):
+        solve_problems([p, replace(p, id="q")], replace(ref.FAST, starts=3), batch_size=2)
+    with pytest.raises(ConfigError, match="block_size"):
+        solve_problems([p], ref.FAST, bucket=Bucket(129, 8, 1))  # 129 steps: block size 2 does not divide
+    assert solve_problems([], ref.FAST) == []
+
+
+def test_multistart_is_never_worse_and_keeps_the_best_start():
+    problems = [ref.skeleton_instances()[4], ref.skeleton_instances()[6]]
+    single = ref.solve_batch(problems)
+    multi = ref.solve_batch(problems, replace(ref.FAST, starts=3))  # 6 lanes of the width-8 batch
+    for p, one, best in zip(problems, single, multi):
+        assert best.feasible or not one.feasible
+        if one.feasible:
+            assert best.cost <= one.cost * (1 + 1e-9)
+        # the best start is the best of the three initial paths solved one by one
+        starts = ref.solve_batch([replace(p, id=f"{p.id}/{k}", init=multistart.detour_path(p, k)) for k in range(3)])
+        feasible = [s for s in starts if s.feasible]
+        assert best.cost == pytest.approx(min(s.cost for s in feasible), rel=1e-8)
+        assert best.iterations == sum(s.iterations for s in starts)
+        assert best.cost == pytest.approx(ref.cost(p, best.trajectory), rel=1e-10)
+
+
+def test_detour_starts_keep_every_constrained_step_and_differ_elsewhere():
+    p = instances.random_instance(np.random.default_rng(8), n_objects=2, humans=("static",), final_move=True)
+    base = multistart.detour_path(p, 0)
+    np.testing.assert_array_equal(base, p.init)
+    fixed = sorted({s for w in p.waypoints for s in range(w.t, w.last + 1)} | {p.T})
+    free = [s for s in range(1, p.T + 1) if s not in fixed]
+    for k in (1, 2, 3, 4):
+        path = multistart.detour_path(p, k)
+        assert path.shape == (p.T, 2)
+        np.testing.assert_allclose(path[np.array(fixed) - 1], base[np.array(fixed) - 1], atol=1e-12)
+        assert np.abs(path[np.array(free) - 1] - base[np.array(free) - 1]).max() > 0.05
+        np.testing.assert_array_equal(path, multistart.detour_path(p, k))  # deterministic
+    expanded, owner = multistart.expand_starts([p, replace(p, id="other")], 3)
+    assert owner == [0, 0, 0, 1, 1, 1] and [q.id for q in expanded] == [p.id] * 3 + ["other"] * 3
+
+
+def test_warnings_reach_the_solution():
+    inside = NLPProblem(
+        id="inside", x0=(0.0, -1.5), T=40, waypoints=(Waypoint(40, (2.0, 1.0), 0.3),),
+        obstacles=(Obstacle((0.05, -1.45), 0.3, name="person"), Obstacle((1.0, 0.0), 0.2)),
+    )
+    unreachable = replace(inside, id="unreachable", obstacles=(Obstacle((2.0, 1.0), 0.5),))
+    clean = replace(inside, id="clean", obstacles=(Obstacle((1.0, 0.0), 0.2),))
+    s_inside, s_unreachable, s_clean = (ref.solve_alone(p) for p in (inside, unreachable, clean))
+    assert len(s_inside.warnings) == 1 and "x0 lies inside obstacles[0] (person)" in s_inside.warnings[0]
+    assert any("waypoints[0]'s circle lies inside obstacles[0]" in w for w in s_unreachable.warnings)
+    assert not s_unreachable.feasible and s_unreachable.status != "solved"
+    assert s_clean.warnings == () and s_clean.feasible
+    assert s_inside.cost == pytest.approx(ref.cost(inside, s_inside.trajectory), rel=1e-10)
+
+
+def test_a_disc_covering_a_hold_circle_mid_hold_is_warned_about():
+    p = NLPProblem(
+        id="mid-hold", x0=(0.0, -1.5), T=40, waypoints=(Waypoint(10, (1.0, 0.0), 0.2, t_end=30), Waypoint(40, (-1.0, 1.0), 0.3)),
+        obstacles=(Obstacle((1.0, 0.0), 0.5, window=(15, 20)),),
+    )
+    s = ref.solve_alone(p)
+    assert not s.feasible  # the hold cannot be met at steps 15..20
+    assert any("waypoints[0]'s circle lies inside obstacles[0]" in w for w in s.warnings), s.warnings
+
+
+def test_bad_problems_are_project_errors_before_solving():
+    p = small_gamma_problem()
+    with pytest.raises(ProblemError, match="'soft'.*weights.gamma must be > 0"):
+        solve_problems([replace(p, weights=Weights(gamma=0.0))], ref.FAST)
+    with pytest.raises(LgpjaxError, match="init must have shape"):
+        solve_problems([replace(p, init=np.zeros((3, 2)))], ref.FAST)

@@ -1,14 +1,8 @@
-"""The IPOPT baseline against independent references, and the JAX solver against IPOPT.
+"""The JAX solver against reference solvers: IPOPT (the very same NLP through CasADi) and a dense numpy least squares.
 
-* ``lgpjax.nlp.ipopt`` builds the NLP of issue 3 in CasADi: its cost is checked against a
-  plain-numpy transcription of the formula written here, and its optimum on an
-  obstacle-free problem against a brute-force reference (a dense least-squares solve
-  for every goal angle on the circle).
-* On small realistic instances (T 30..120, some with a human on the route and a
-  weak obstacle potential, so the hard clearance constraint is active), the JAX
-  solver's cost must be within 1% of IPOPT's (or lower), its violation <= 1e-3 and
-  its feasibility verdict the same; an instance whose goal circle lies inside the
-  table is infeasible for both, never solved.
+IPOPT runs with the baseline settings (tol 1e-8), so its cost is a reference optimum; the
+JAX solver must reach it within 1 % (or lower), with the same feasibility verdict and a
+violation of at most 1e-3 m, and report exactly what its trajectory gives.
 """
 
 from __future__ import annotations
@@ -18,217 +12,150 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+import nlp_reference as ref
+from lgpjax.lgp import instances
+from lgpjax.nlp import NLPProblem, Waypoint, Weights
+from lgpjax.nlp.problem import DEFAULT_TOL
+
 pytest.importorskip("casadi")
-
-from lgpjax.nlp.instances import infeasible_problem, skeleton_problem  # noqa: E402
-from lgpjax.nlp.ipopt import IpoptNLP, evaluate_trajectory, solve_problems_ipopt  # noqa: E402
-from lgpjax.nlp.problem import NLPProblem, Obstacle, Waypoint, Weights  # noqa: E402
-
-TOL = 1e-3
+from lgpjax.nlp.ipopt import IpoptNLP, IpoptOptions, solve_problems_ipopt  # noqa: E402
 
 
-def numpy_cost_and_violation(problem: NLPProblem, trajectory: np.ndarray) -> tuple[float, float]:
-    """Issue 3's ``f`` and max violation, transcribed literally (loops, no shared code)."""
-    x = np.asarray(trajectory, dtype=float)  # [T+1, 2], x[0] = x_0
-    w, dt, T = problem.weights, problem.dt, problem.T
-
-    def at(t: int) -> np.ndarray:  # x_{-1} = x_0
-        return x[max(t, 0)]
-
-    acc = sum(np.sum((at(t + 1) - 2 * at(t) + at(t - 1)) ** 2) for t in range(T)) / dt**4
-    vel = sum(np.sum((at(t + 1) - at(t)) ** 2) for t in range(T)) / dt**2
-    f = w.acceleration * dt * acc + w.velocity * dt * vel
-    violation = max(abs(np.linalg.norm(at(wp.t) - wp.center) - wp.radius) for wp in problem.waypoints)
-    if problem.obstacles:
-        for t in range(1, T + 1):
-            di = np.array([np.linalg.norm(at(t) - o.center) - o.radius - problem.robot_radius for o in problem.obstacles])
-            d = -np.log(np.sum(np.exp(-w.gamma * di))) / w.gamma
-            f += w.obstacle * dt * np.exp(-w.alpha * d)
-            violation = max(violation, problem.margin - d)
-    return float(f), float(max(violation, 0.0))
+@pytest.fixture(scope="module")
+def ipopt_solutions():
+    return solve_problems_ipopt(list(ref.skeleton_instances()), tol=DEFAULT_TOL)
 
 
-def _instances() -> list[NLPProblem]:
-    """Small realistic instances, T 30..120; the last three have a human on the route."""
-    problems = []
-    for seed, n_actions in [(11, 1), (12, 2), (13, 4), (14, 5), (15, 6)]:
-        rng = np.random.default_rng(seed)
-        problems.append(
-            skeleton_problem(rng, n_actions=n_actions, n_humans=2, humans_on_route=int(seed >= 14), problem_id=f"real-{seed}")
-        )
-    for seed, n_actions in [(23, 3), (22, 4)]:
-        # A weak obstacle potential (w_obs = 1): the hard constraint d >= margin is what keeps the robot clear.
-        rng = np.random.default_rng(seed)
-        base = skeleton_problem(rng, n_actions=n_actions, n_humans=3, humans_on_route=2, problem_id=f"tight-{seed}")
-        problems.append(replace(base, weights=Weights(obstacle=1.0), margin=0.02 if seed == 22 else 0.0))
-    # Squeeze between two humans: the gap leaves 5 cm each side of the robot disc.
-    problems.append(
-        NLPProblem(
-            id="gap",
-            x0=(-1.5, -2.2),
-            T=40,
-            waypoints=(Waypoint(40, (1.6, -2.2), 0.3),),
-            obstacles=(Obstacle((0.0, -1.85), 0.2), Obstacle((0.0, -2.55), 0.2), Obstacle((0.0, 0.0), 0.8)),
-        )
+def test_jax_matches_ipopt_on_skeleton_instances(ipopt_solutions):
+    problems = ref.skeleton_instances()
+    kinds = {("static" if o.window is None else "window") if o.centers is None else "moving"
+             for p in problems for o in p.obstacles if o.name}
+    assert kinds == {"static", "window", "moving"}
+    for p, jax_s, ip in zip(problems, ref.skeleton_batch_solutions(), ipopt_solutions):
+        assert jax_s.feasible == ip.feasible, p.id
+        if ip.feasible:
+            assert jax_s.status == "solved", p.id
+            assert jax_s.max_violation <= DEFAULT_TOL
+            assert jax_s.cost <= 1.01 * ip.cost, (p.id, jax_s.cost, ip.cost)
+    assert sum(s.feasible for s in ipopt_solutions) >= 6  # the comparison is not vacuous
+
+
+def test_both_backends_report_what_their_trajectories_give(ipopt_solutions):
+    for p, jax_s, ip in zip(ref.skeleton_instances(), ref.skeleton_batch_solutions(), ipopt_solutions):
+        for s in (jax_s, ip):
+            assert s.cost == pytest.approx(ref.cost(p, s.trajectory), rel=1e-10), (p.id, s.status)
+            assert s.max_violation == pytest.approx(ref.max_violation(p, s.trajectory), rel=1e-8, abs=1e-12)
+            assert s.feasible == (ref.max_violation(p, s.trajectory) <= DEFAULT_TOL)
+            np.testing.assert_array_equal(s.trajectory[0], p.x0)
+
+
+@pytest.mark.slow
+def test_jax_matches_ipopt_on_longer_mixed_instances():
+    """Broader variant: 2-3 objects (T 140-240), three human discs of every kind, one default batch."""
+    from lgpjax.nlp import solve_problems
+
+    rng = np.random.default_rng(21)
+    problems = [instances.random_instance(rng, n_objects=2 + k % 2, humans=("static", "window", "moving"),
+                                          final_move=bool(k % 3 == 0), problem_id=f"long{k}") for k in range(6)]
+    for p, jax_s, ip in zip(problems, solve_problems(problems), solve_problems_ipopt(problems)):
+        assert jax_s.feasible == ip.feasible, p.id
+        assert jax_s.cost == pytest.approx(ref.cost(p, jax_s.trajectory), rel=1e-10)
+        if ip.feasible:
+            assert jax_s.max_violation <= DEFAULT_TOL and jax_s.cost <= 1.01 * ip.cost, (p.id, jax_s.cost, ip.cost)
+
+
+def test_a_goal_inside_a_disc_is_infeasible_for_both_backends():
+    p = instances.infeasible_problem(T=40)
+    for s in (ref.solve_alone(p), solve_problems_ipopt([p])[0]):
+        assert not s.feasible and s.status != "solved"
+        assert ref.max_violation(p, s.trajectory) >= 0.25 - 1e-9  # the goal circle lies 0.25 m deep at least
+        assert s.max_violation == pytest.approx(ref.max_violation(p, s.trajectory), rel=1e-8)
+
+
+def _free_problem() -> NLPProblem:
+    """No disc; one waypoint circle at T; a moving start (x_prev); acceleration and velocity terms."""
+    return NLPProblem(
+        id="free", x0=(0.3, -1.0), x_prev=(0.22, -1.04), T=40, waypoints=(Waypoint(40, (2.0, 1.2), 0.6),),
+        obstacles=(), weights=Weights(acceleration=20.0, velocity=1.5),
     )
-    return problems
 
 
-@pytest.fixture(scope="module")
-def instances() -> list[NLPProblem]:
-    problems = _instances()
-    assert all(30 <= p.T <= 120 for p in problems), [p.T for p in problems]
-    return problems
+def least_squares_reference(p: NLPProblem) -> np.ndarray:
+    """``[T + 1, 2]`` optimum of the disc-free problem, in dense numpy.
+
+    The cost is a sum of squared affine residuals, the same in x and y: per coordinate
+    ``||A u + b||^2`` over ``u = (x_1..x_T)``. With ``x_T = z`` fixed the rest is a linear least
+    squares, and its optimal value is an exact quadratic ``q z^2 + l z + k`` per coordinate (same
+    ``q``), so over the plane the cost is ``q ||z - z*||^2 + const`` with ``z* = -l / (2q)``: the optimum
+    on the goal circle is the point of the circle nearest to ``z*``.
+    """
+    T, dt, w = p.T, p.dt, p.weights
+    a, v = np.sqrt(w.acceleration * dt) / dt**2, np.sqrt(w.velocity * dt) / dt
+    x0, xp = np.asarray(p.x0), np.asarray(p.x_prev)
+
+    def system(c: int):
+        A, b = np.zeros((2 * T, T)), np.zeros(2 * T)
+        known = {-1: xp[c], 0: x0[c]}
+        for t in range(T):  # residuals of window t: x_{t+1} - 2x_t + x_{t-1} and x_{t+1} - x_t
+            for row, coeffs in ((t, ((t + 1, a), (t, -2 * a), (t - 1, a))), (T + t, ((t + 1, v), (t, -v)))):
+                for s, coef in coeffs:
+                    if s in known:
+                        b[row] += coef * known[s]
+                    else:
+                        A[row, s - 1] += coef
+        return A, b
+
+    def best_rest(A, b, z):
+        rhs = -(b + A[:, -1] * z)
+        u, *_ = np.linalg.lstsq(A[:, :-1], rhs, rcond=None)
+        r = A[:, :-1] @ u - rhs
+        return float(r @ r), u
+
+    zstar = np.zeros(2)
+    for c in range(2):
+        A, b = system(c)
+        f_m, f_0, f_p = (best_rest(A, b, z)[0] for z in (-1.0, 0.0, 1.0))
+        q, lin = 0.5 * (f_p + f_m) - f_0, 0.5 * (f_p - f_m)
+        zstar[c] = -lin / (2 * q)
+    center, radius = np.asarray(p.waypoints[0].center), p.waypoints[0].radius
+    zT = center + radius * (zstar - center) / np.linalg.norm(zstar - center)
+    traj = np.zeros((T + 1, 2))
+    traj[0] = x0
+    for c in range(2):
+        A, b = system(c)
+        traj[1:T, c] = best_rest(A, b, zT[c])[1]
+        traj[T, c] = zT[c]
+    return traj
 
 
-@pytest.fixture(scope="module")
-def ipopt_solutions(instances):
-    return solve_problems_ipopt(instances, tol=TOL)
+def test_an_obstacle_free_problem_matches_dense_least_squares():
+    p = _free_problem()
+    want = least_squares_reference(p)
+    f_ref = ref.cost(p, want)
+    center = np.asarray(p.waypoints[0].center)
+    angles = np.linspace(0, 2 * np.pi, 73)[:-1]  # the reference beats every other point of the circle
+    for angle in angles:
+        z = center + p.waypoints[0].radius * np.array([np.cos(angle), np.sin(angle)])
+        moved = least_squares_reference(replace(p, waypoints=(Waypoint(p.T, tuple(z), 0.0),)))
+        assert ref.cost(p, moved) >= f_ref * (1 - 1e-12)
+    ip = solve_problems_ipopt([p])[0]
+    assert ip.status == "solved"
+    np.testing.assert_allclose(ip.trajectory, want, atol=1e-6)
+    s = ref.solve_alone(p)
+    assert s.status == "solved" and s.feasible
+    # the JAX solver stops at violation <= 1e-4 m and a settled cost (relative change 1e-4)
+    assert s.cost == pytest.approx(f_ref, rel=2e-4)
+    np.testing.assert_allclose(s.trajectory, want, atol=5e-4)
 
 
-@pytest.fixture(scope="module")
-def jax_solutions(instances):
-    solver = pytest.importorskip("lgpjax.nlp.solver")
-    # One batched call for all the instances plus the infeasible one.
-    return solver.solve_problems([*instances, infeasible_problem()], solver.SolverOptions(tol=TOL))
-
-
-# -- the baseline against independent references ---------------------------------------------
-
-
-def test_casadi_expressions_match_the_numpy_transcription(instances):
-    rng = np.random.default_rng(0)
-    for problem in [*instances, infeasible_problem()]:
-        problem = replace(problem, weights=replace(problem.weights, velocity=3.0))  # exercise every term
-        trajectory = np.vstack([problem.x0, rng.uniform(-3, 3, size=(problem.T, 2))])
-        expected = numpy_cost_and_violation(problem, trajectory)
-        got = evaluate_trajectory(problem, trajectory)
-        np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12, err_msg=problem.id)
-        np.testing.assert_allclose(IpoptNLP(problem).evaluate(trajectory), expected, rtol=1e-10, atol=1e-12)
-
-
-def _min_acceleration_to_fixed_goal(problem: NLPProblem, goal: np.ndarray) -> tuple[float, np.ndarray]:
-    """Dense least squares: min f (acc + vel, no obstacles) with x_T = goal fixed."""
-    T, dt, w = problem.T, problem.dt, problem.weights
-    x0 = np.asarray(problem.x0, dtype=float)
-    n = T - 1  # free x_1..x_{T-1}
-    rows, rhs = [], []
-    def coefficient(t: int) -> tuple[np.ndarray, np.ndarray]:  # x_t = A[t] @ z + b[t]  (per coordinate)
-        a = np.zeros(n)
-        if t <= 0:
-            return a, x0
-        if t == T:
-            return a, goal
-        a[t - 1] = 1.0
-        return a, np.zeros(2)
-    for t in range(T):
-        (a1, b1), (a0, b0), (am, bm) = coefficient(t + 1), coefficient(t), coefficient(t - 1)
-        s = np.sqrt(w.acceleration * dt) / dt**2
-        rows.append(s * (a1 - 2 * a0 + am)); rhs.append(-s * (b1 - 2 * b0 + bm))
-        s = np.sqrt(w.velocity * dt) / dt
-        rows.append(s * (a1 - a0)); rhs.append(-s * (b1 - b0))
-    A, B = np.array(rows), np.array(rhs)
-    z, *_ = np.linalg.lstsq(A, B, rcond=None)
-    cost = float(np.sum((A @ z - B) ** 2))
-    return cost, np.vstack([x0, z, goal])
-
-
-def test_ipopt_finds_the_brute_force_optimum_of_an_obstacle_free_problem():
-    problem = NLPProblem(
-        id="free", x0=(0.3, -1.2), T=35, waypoints=(Waypoint(35, (2.0, 0.5), 0.7),), obstacles=(),
-        weights=Weights(velocity=2.0),
-    )
-    center, radius = np.array(problem.waypoints[0].center), problem.waypoints[0].radius
-    def cost_at(theta: float) -> float:
-        return _min_acceleration_to_fixed_goal(problem, center + radius * np.array([np.cos(theta), np.sin(theta)]))[0]
-    grid = np.linspace(-np.pi, np.pi, 721)
-    lo, hi = grid[np.argmin([cost_at(a) for a in grid])] + np.array([-0.01, 0.01])
-    for _ in range(80):  # ternary search on the unimodal bracket
-        a, b = lo + (hi - lo) / 3, hi - (hi - lo) / 3
-        lo, hi = (lo, b) if cost_at(a) < cost_at(b) else (a, hi)
-    best = cost_at(0.5 * (lo + hi))
-    (solution,) = solve_problems_ipopt([problem])
-    assert solution.status == "solved" and solution.feasible
-    assert solution.cost == pytest.approx(best, rel=1e-7)
-    _, reference = _min_acceleration_to_fixed_goal(problem, solution.trajectory[-1])
-    np.testing.assert_allclose(solution.trajectory, reference, atol=1e-5)
-
-
-def test_ipopt_solves_every_instance_accurately(instances, ipopt_solutions):
-    for problem, solution in zip(instances, ipopt_solutions):
-        assert solution.id == problem.id
-        assert solution.status == "solved", (problem.id, solution.status)
-        assert solution.feasible and solution.max_violation <= 1e-6
-        assert solution.trajectory.shape == (problem.T + 1, 2)
-        np.testing.assert_array_equal(solution.trajectory[0], problem.x0)
-        assert (solution.cost, solution.max_violation) == pytest.approx(
-            numpy_cost_and_violation(problem, solution.trajectory), rel=1e-9, abs=1e-12
-        )
-
-
-def test_the_tight_instances_have_active_clearance_constraints(instances, ipopt_solutions):
-    """Guard on the test set itself: the hard inequality binds in the weak-potential instances."""
-    for problem, solution in zip(instances, ipopt_solutions):
-        if problem.id.startswith("tight"):
-            # Raising the margin by 1 mm makes the optimum violate it: some d(x_t) is within 0.5 mm of the margin.
-            raised = replace(problem, margin=problem.margin + 1e-3)
-            assert numpy_cost_and_violation(raised, solution.trajectory)[1] > 0.5e-3, problem.id
-
-
-def test_ipopt_starts_from_the_given_init(instances, ipopt_solutions):
-    problem, solution = instances[3], ipopt_solutions[3]
-    (again,) = solve_problems_ipopt([replace(problem, init=solution.trajectory[1:])])
-    assert again.iterations < solution.iterations / 2  # started at the optimum: almost nothing left to do
-    assert again.cost == pytest.approx(solution.cost, rel=1e-6)
-
-
-def test_ipopt_reports_the_goal_inside_an_obstacle_infeasible():
-    (solution,) = solve_problems_ipopt([infeasible_problem()])
-    assert solution.status == "infeasible" and not solution.feasible
-    assert solution.max_violation >= 0.25 - 1e-6
-
-
-def test_a_missing_casadi_is_a_clear_error(monkeypatch):
-    import sys
-
-    from lgpjax.errors import LgpjaxError
-
-    monkeypatch.setitem(sys.modules, "casadi", None)  # makes `import casadi` raise ImportError
-    with pytest.raises(LgpjaxError, match=r"pip install -e '\.\[ipopt\]'"):
-        solve_problems_ipopt([infeasible_problem()])
-
-
-# -- the JAX solver against IPOPT -----------------------------------------------------------
-
-
-def test_jax_matches_ipopt_cost_within_one_percent(instances, ipopt_solutions, jax_solutions):
-    rows = []
-    for problem, reference, solution in zip(instances, ipopt_solutions, jax_solutions):
-        gap = (solution.cost - reference.cost) / reference.cost
-        rows.append(f"{problem.id}: jax {solution.cost:.4f} ({solution.status}, viol {solution.max_violation:.1e}) "
-                    f"ipopt {reference.cost:.4f} gap {100 * gap:+.3f}%")
-    report = "\n".join(rows)
-    for problem, reference, solution in zip(instances, ipopt_solutions, jax_solutions):
-        assert solution.id == problem.id
-        assert solution.max_violation <= TOL, report
-        assert solution.feasible == reference.feasible, report
-        assert solution.status != "infeasible", report
-        assert solution.cost <= 1.01 * reference.cost, report
-
-
-def test_jax_reports_cost_and_violation_of_its_own_trajectory(instances, jax_solutions):
-    for problem, solution in zip(instances, jax_solutions):
-        assert solution.trajectory.shape == (problem.T + 1, 2)
-        np.testing.assert_allclose(solution.trajectory[0], problem.x0, atol=1e-12)
-        cost, violation = evaluate_trajectory(problem, solution.trajectory)
-        assert solution.cost == pytest.approx(cost, rel=1e-6)
-        assert solution.max_violation == pytest.approx(violation, rel=1e-4, abs=1e-7)
-
-
-def test_both_backends_report_the_goal_inside_an_obstacle_infeasible(jax_solutions):
-    jax_verdict = jax_solutions[-1]
-    (ipopt_verdict,) = solve_problems_ipopt([infeasible_problem()])
-    for solution in (jax_verdict, ipopt_verdict):
-        assert solution.id == "infeasible-goal-in-table"
-        assert solution.status == "infeasible" and not solution.feasible
-        assert solution.max_violation > TOL
+def test_ipopt_starts_from_the_given_init():
+    """With no iteration allowed IPOPT returns its start: ``problem.init`` or the ``init`` argument."""
+    p = ref.skeleton_instances()[2]
+    start = p.init + 0.05
+    frozen = IpoptOptions(max_iter=0)
+    (s,) = solve_problems_ipopt([replace(p, init=start)], options=frozen)
+    np.testing.assert_allclose(s.trajectory[1:], start, atol=1e-12)
+    other = start[::-1].copy()
+    s2 = IpoptNLP(p, frozen).solve(init=other)
+    np.testing.assert_allclose(s2.trajectory[1:], other, atol=1e-12)
+    assert s2.status == "max_iter"

@@ -6,8 +6,10 @@ place X D`` (source and destination are different random locations), optionally
 followed by one more ``move``, plus human discs of radius ``HUMAN_RADIUS``:
 
 * ``static``: a person standing still (half of them in the gap between two consecutive
-  destinations of the route, so the obstacle constraint binds);
-* ``window``: a person standing on the route during a random window of 20..80 steps only;
+  destinations of the route where that gap has a clear spot, so the obstacle constraint
+  binds; else, and for the other half, at a random free point);
+* ``window``: a person standing on the route (where a clear spot exists, else at a random
+  free point) during a random window of 20..80 steps only;
 * ``moving``: a person walking at 1 m/s between two random free points, standing at
   the first before and at the second after (one centre per step ``0..T``).
 

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from lgpjax.errors import LgpjaxError
-from lgpjax.nlp.problem import DEFAULT_TOL, NLPProblem, NLPSolution
+from lgpjax.nlp.problem import DEFAULT_TOL, NLPProblem, NLPSolution, problem_warnings
 
 
 class IpoptUnavailableError(LgpjaxError):
@@ -234,6 +234,7 @@ class IpoptNLP:
             trajectory=trajectory,
             iterations=int(stats.get("iter_count", 0)),
             time_s=elapsed,
+            warnings=problem_warnings(self.problem),
         )
 
     @property

@@ -160,13 +160,30 @@ def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, s
     return jax.lax.while_loop(cond, body, init)
 
 
+AUTO_STEPS_WIDTH = 32
+"""``linear_solver="auto"`` on CPU: from this batch width up the per-step recursion (vector lanes over
+the batch) beats the blocked scan (measured on 2 CPU cores: 64 problems of 512 steps 4.6 ms
+against 14 ms; one problem 1.5 ms against 0.34 ms)."""
+
+
+def resolve_linear_solver(static: SolverStatic, width: int) -> str:
+    """The linear solver used for a batch of ``width``: ``static.linear_solver``, or for ``"auto"``
+    the Pallas kernel on GPUs and, on CPUs, ``"steps"`` for wide batches and ``"scan"`` for narrow ones."""
+    if static.linear_solver != "auto":
+        return static.linear_solver
+    if jax.default_backend() == "gpu":
+        return "kernel"
+    return "steps" if width >= AUTO_STEPS_WIDTH else "scan"
+
+
 def solve_bands(D: Array, L1: Array, L2: Array, rhs: Array, static: SolverStatic) -> Array:
     """The banded Newton solve of a batch in the static ``linear_solver`` (:mod:`lgpjax.nlp.banded`,
     :mod:`lgpjax.nlp.banded_kernel`; ``"kernel"`` runs in Pallas' interpreter off GPU)."""
-    if static.linear_solver in ("kernel", "steps"):
+    method = resolve_linear_solver(static, rhs.shape[0])
+    if method in ("kernel", "steps"):
         interpret = jax.default_backend() != "gpu"
-        return banded_kernel.solve_banded_batch_steps(D, L1, L2, rhs, static.linear_solver, interpret=interpret)
-    return banded.solve_banded_batch(D, L1, L2, rhs, static.block_size, static.linear_solver, static.scan_unroll)
+        return banded_kernel.solve_banded_batch_steps(D, L1, L2, rhs, method, interpret=interpret)
+    return banded.solve_banded_batch(D, L1, L2, rhs, static.block_size, method, static.scan_unroll)
 
 
 def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic, prm: SolverParams) -> SolverState:

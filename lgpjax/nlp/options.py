@@ -18,7 +18,7 @@ from lgpjax.errors import ConfigError
 from lgpjax.nlp.problem import DEFAULT_TOL
 
 HESSIAN_MODES = ("hybrid", "exact", "newton", "gauss_newton")
-LINEAR_SOLVERS = ("scan", "cyclic", "lapack", "kernel", "steps")
+LINEAR_SOLVERS = ("auto", "scan", "cyclic", "lapack", "kernel", "steps")
 
 
 class SolverStatic(NamedTuple):
@@ -61,7 +61,8 @@ class SolverOptions:
       dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU).
       block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
         ``step_multiple``): 2 on CPU, 4..16 on GPU (fewer sequential steps).
-      linear_solver: ``"scan"`` (sequential block Cholesky over blocks of ``block_size``
+      linear_solver: ``"auto"`` (default: ``"kernel"`` on GPUs; on CPUs ``"steps"`` for batches
+        of 32 and more, else ``"scan"``), ``"scan"`` (sequential block Cholesky over blocks of ``block_size``
         steps), ``"cyclic"`` (block cyclic reduction, ``log2`` depth), ``"lapack"`` (per-block
         LAPACK / cuSOLVER calls), ``"kernel"`` (the whole 2x2-block banded Cholesky of every
         lane in one Pallas kernel: for GPUs; interpreted elsewhere, slowly) or ``"steps"``
@@ -102,7 +103,7 @@ class SolverOptions:
     line_search_steps: int = 6
     dtype: str = "float64"
     block_size: int = 2
-    linear_solver: str = "scan"
+    linear_solver: str = "auto"
     hessian: str = "hybrid"
     scan_unroll: int = 1
     distance_method: str = "online"
@@ -130,7 +131,8 @@ class SolverOptions:
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise bad(name, value, "an integer >= 1")
         if self.chunk_iterations is not None and (
-            not isinstance(self.chunk_iterations, int) or self.chunk_iterations < 1
+            not isinstance(self.chunk_iterations, int) or isinstance(self.chunk_iterations, bool)
+            or self.chunk_iterations < 1
         ):
             raise bad("chunk_iterations", self.chunk_iterations, "None or an integer >= 1")
         if self.dtype not in ("float64", "float32"):
@@ -145,20 +147,30 @@ class SolverOptions:
             raise bad("hessian", self.hessian, "one of " + ", ".join(map(repr, HESSIAN_MODES)))
         if self.block_size < 2 or self.step_multiple % self.block_size:
             raise bad("block_size", self.block_size, f">= 2 and a divisor of step_multiple={self.step_multiple}")
-        for name in ("tol", "mu_init", "damping_init", "cost_rtol"):
+
+        def number(name: str, *, optional: bool = False) -> float | None:
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0 and value < float("inf")):
-                raise bad(name, value, "a finite number > 0")
-        if not 0 < self.violation_target <= 1:
+            if value is None and optional:
+                return None
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value or abs(value) == float("inf"):
+                raise bad(name, value, ("None or " if optional else "") + "a finite number")
+            return float(value)
+
+        for name in ("tol", "mu_init", "damping_init", "cost_rtol"):
+            if not number(name) > 0:
+                raise bad(name, getattr(self, name), "a finite number > 0")
+        if not 0 < number("violation_target") <= 1:
             raise bad("violation_target", self.violation_target, "in (0, 1]")
-        if not self.mu_increase > 1:
+        if not number("mu_increase") > 1:
             raise bad("mu_increase", self.mu_increase, "> 1")
-        if self.mu_max is not None and not self.mu_max >= max(self.mu_init, self.mu_init_eq or 0.0):
-            raise bad("mu_max", self.mu_max, "None or >= mu_init and mu_init_eq")
-        if not 0 < self.inner_rtol < 1:
+        if not 0 < number("inner_rtol") < 1:
             raise bad("inner_rtol", self.inner_rtol, "in (0, 1)")
-        if self.mu_init_eq is not None and not self.mu_init_eq > 0:
+        mu_eq = number("mu_init_eq", optional=True)
+        if mu_eq is not None and not mu_eq > 0:
             raise bad("mu_init_eq", self.mu_init_eq, "None or > 0")
+        mu_max = number("mu_max", optional=True)
+        if mu_max is not None and not mu_max >= max(self.mu_init, mu_eq or 0.0):
+            raise bad("mu_max", self.mu_max, "None or >= mu_init and mu_init_eq")
 
     @property
     def static(self) -> SolverStatic:

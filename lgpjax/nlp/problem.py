@@ -321,8 +321,8 @@ def problem_warnings(p: NLPProblem) -> tuple[str, ...]:
 
     * the start ``x_0`` inside a disc present at step 0 or 1 (the trajectory starts in
       collision: the first steps must leave the disc however costly);
-    * a waypoint circle entirely inside a disc that is present at its steps (that
-      equality cannot be met together with the inequality).
+    * a waypoint circle entirely inside a disc present at one of its steps (that
+      equality cannot be met together with the inequality there).
     """
     notes: list[str] = []
     x0 = np.asarray(p.x0, dtype=float)
@@ -340,10 +340,14 @@ def problem_warnings(p: NLPProblem) -> tuple[str, ...]:
                 break
     for k, wp in enumerate(p.waypoints):
         c = np.asarray(wp.center, dtype=float)
+        steps = range(wp.t, wp.last + 1)
         for i, ob in enumerate(p.obstacles):
-            if ob.is_moving or not (ob.active_at(wp.t) and ob.active_at(wp.last)):
-                continue
-            far = np.linalg.norm(c - np.asarray(ob.center, dtype=float)) + wp.radius
-            if far < ob.radius + p.robot_radius + p.margin:
-                notes.append(f"waypoints[{k}]'s circle lies inside obstacles[{i}]: it cannot be reached without collision")
+            for t in steps:
+                if not ob.active_at(t):
+                    continue
+                far = np.linalg.norm(c - ob.center_at(t)) + wp.radius
+                if far < ob.radius + p.robot_radius + p.margin:
+                    notes.append(f"waypoints[{k}]'s circle lies inside obstacles[{i}] at step {t}: "
+                                 "it cannot be reached without collision")
+                    break
     return tuple(notes)

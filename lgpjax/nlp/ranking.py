@@ -14,6 +14,7 @@ from functools import partial
 import jax
 import numpy as np
 
+from lgpjax.errors import ConfigError
 from lgpjax.nlp import terms
 from lgpjax.nlp.compile_cache import enable_compile_cache
 from lgpjax.nlp.batch import Bucket, ProblemBatch, build_batch, pow2_at_least, take, to_device
@@ -43,7 +44,7 @@ def ranking_costs(problems: Sequence[NLPProblem], dtype: str = "float64", *, buc
     n = len(problems)
     width = pow2_at_least(n) if batch_size is None else int(batch_size)
     if width < n:
-        raise ValueError(f"batch_size={batch_size} cannot hold {n} problems")
+        raise ConfigError(f"batch_size={batch_size} cannot hold {n} problems")
     batch = take(build_batch(problems, bucket), np.concatenate([np.arange(n), np.zeros(width - n, int)]))
     with jax.enable_x64(dtype == "float64"):
         return np.asarray(ranking_cost(to_device(batch, dtype)), dtype=np.float64)[:n]
