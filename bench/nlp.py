@@ -27,8 +27,9 @@ and saves ``bench/results/nlp_<subcommand>_<date>.json`` with the exact command 
   (``--shift`` steps later, warm-started from the shifted solution).
 * ``ipopt-sample``: IPOPT verdicts on the first ``--n`` problems of the ``gpu`` instance
   set, saved for the ``gpu`` run (which has no CasADi) to compare against.
-* ``gpu``: ``--n`` NLPs of T = 450 in one :func:`lgpjax.nlp.solver.solve_device` call per
-  configuration ``dtype:block_size:linear_solver``; compile time, median time, NLPs/s,
+* ``gpu``: ``--n`` NLPs of T = 450 per configuration ``dtype:block_size:linear_solver[:compact]``
+  (one :func:`lgpjax.nlp.solver.solve_device` call, or with ``compact`` :func:`~lgpjax.nlp.solver.solve`,
+  which compacts finished problems on the device); compile time, median time, NLPs/s,
   verdicts against the IPOPT sample, and a memory-traffic floor.
 """
 
@@ -351,7 +352,7 @@ def run_gpu(args) -> dict:
 
     from lgpjax.nlp import SolverOptions
     from lgpjax.nlp.batch import build_batch, to_device
-    from lgpjax.nlp.solver import STATUS_NAMES, solve_device
+    from lgpjax.nlp.solver import STATUS_NAMES, solve, solve_device
 
     hw = hardware()
     _print_hardware(hw)
@@ -365,11 +366,13 @@ def run_gpu(args) -> dict:
     sample = _latest("nlp_ipopt_sample")
     rows = []
     for config in args.configs.split(","):
-        dtype, block, solver_name = config.split(":")
+        dtype, block, solver_name, *mode = config.split(":")
+        compact = mode == ["compact"]
         options = SolverOptions(dtype=dtype, block_size=int(block), linear_solver=solver_name)
         with jax.enable_x64(dtype == "float64"):
             batch = jax.block_until_ready(to_device(host_batch, dtype))
-            out, first, times = _timed(lambda: jax.block_until_ready(solve_device(batch, options)), args.repeats)
+            call = (lambda: solve(batch, options)) if compact else (lambda: solve_device(batch, options))
+            out, first, times = _timed(lambda: jax.block_until_ready(call()), args.repeats)
             out = jax.device_get(out)
         median = _median(times)
         statuses = {name: int(np.sum(out.status == i)) for i, name in enumerate(STATUS_NAMES)}
@@ -412,8 +415,9 @@ def main(argv=None) -> int:
         p.add_argument("--starts", type=int, default=1)
     commands["single"].add_argument("--ipopt-repeats", type=int, default=5)
     commands["warm"].add_argument("--shift", type=int, default=10)
-    commands["gpu"].add_argument("--configs", default="float32:8:cyclic,float64:8:cyclic",
-                                 help="comma-separated dtype:block_size:linear_solver")
+    commands["gpu"].add_argument("--configs", default="float32:2:kernel:compact,float64:2:kernel:compact",
+                                 help="comma-separated dtype:block_size:linear_solver[:compact] (compact: "
+                                      "solve with compaction of finished problems; else one solve_device call)")
     commands["gpu"].add_argument("--distinct", type=int, default=1024, help="distinct instances (tiled to --n)")
     args = parser.parse_args(argv)
     run = {"single": run_single, "batch": run_batch, "cli": run_cli, "compile": run_compile, "warm": run_warm,
