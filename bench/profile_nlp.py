@@ -60,7 +60,9 @@ def main() -> None:
     parser.add_argument("--problems", choices=("mixed", "single"), default="mixed")
     parser.add_argument("--n", type=int, default=64)
     parser.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    parser.add_argument("--linear-solver", default="scan")
+    parser.add_argument("--linear-solver", default="auto")
+    parser.add_argument("--distance-dtype", default=None, choices=(None, "float32", "float64"))
+    parser.add_argument("--chunk-lanes", type=int, default=None)
     parser.add_argument("--block-size", type=int, default=2)
     parser.add_argument("--out", default=str(ROOT / "out" / "profile_nlp"))
     parser.add_argument("--no-trace", action="store_true")
@@ -74,7 +76,8 @@ def main() -> None:
         problems = mixed_batch_problems(args.n, 0, ("static", "window", "moving"))
     else:
         problems = [single_benchmark_problem(k) for k in range(args.n)]
-    options = SolverOptions(dtype=args.dtype, linear_solver=args.linear_solver, block_size=args.block_size)
+    options = SolverOptions(dtype=args.dtype, linear_solver=args.linear_solver, block_size=args.block_size,
+                            distance_dtype=args.distance_dtype, chunk_lanes=args.chunk_lanes)
     host_batch = build_batch(problems)
     N, S = host_batch.init.shape[:2]
     M = host_batch.obs_mask.shape[1] + host_batch.mov_mask.shape[1]
@@ -93,13 +96,14 @@ def main() -> None:
         steps = np.asarray(out.iterations)
         static = options.static
         prm = jax.tree.map(lambda v: jnp.asarray(v, batch.init.dtype), options.params())
-        state = jax.jit(lambda b: jax.vmap(lambda p: newton.init_state(p, prm, static))(b))(batch)
-        assemble = jax.jit(lambda st, b: jax.vmap(lambda s, p: newton.damped_system(s, p, static))(st, b))
+        each = newton.per_problem
+        state = jax.jit(lambda b: each(static, lambda p: newton.init_state(p, prm, static), b))(batch)
+        assemble = jax.jit(lambda st, b: each(static, lambda s, p: newton.damped_system(s, p, static), st, b))
         D, L1, L2, g = assemble(state, batch)
         linear = jax.jit(lambda D, L1, L2, g: newton.solve_bands(D, L1, L2, g, static))
         dx = -linear(D, L1, L2, g)
-        candidate = jax.jit(lambda st, b, d: jax.vmap(lambda s, p, dd: newton.geometry_of(s.x + dd, p, static))(st, b, d))
-        outer = jax.jit(lambda st, b: jax.vmap(lambda s, p: newton.outer_update(s, p, prm))(st, b))
+        candidate = jax.jit(lambda st, b, d: each(static, lambda s, p, dd: newton.geometry_of(s.x + dd, p, static), st, b, d))
+        outer = jax.jit(lambda st, b: each(static, lambda s, p: newton.outer_update(s, p, prm), st, b))
         stages = {
             "assembly": _time(assemble, state, batch),
             "linear_solve": _time(linear, D, L1, L2, g),

@@ -89,7 +89,7 @@ def _init_carry(shape, dtype):
     return eye, eye, (zero, zero, zero, zero), (zero, zero), (zero, zero)
 
 
-def solve_banded_steps(d, l1, l2, r):
+def solve_banded_steps(d, l1, l2, r, unroll: int = 1):
     """The recursion of the module docstring as two ``lax.scan`` over steps (planes ``[S, N]``) -> ``(z0, z1)``."""
     S = d[0].shape[0]
     idx = jnp.arange(S)
@@ -103,7 +103,7 @@ def solve_banded_steps(d, l1, l2, r):
     shape = d[0].shape[1:]
     first_b = jnp.broadcast_to(first.reshape((S,) + (1,) * len(shape)), (S,) + shape)
     second_b = jnp.broadcast_to(second.reshape((S,) + (1,) * len(shape)), (S,) + shape)
-    _, (f, q, p, y) = jax.lax.scan(fwd, _init_carry(shape, d[0].dtype), (d, l1, l2, r, first_b, second_b))
+    _, (f, q, p, y) = jax.lax.scan(fwd, _init_carry(shape, d[0].dtype), (d, l1, l2, r, first_b, second_b), unroll=unroll)
     zero = jnp.zeros((1,) + shape, d[0].dtype)
     q_next = tuple(jnp.concatenate([c[1:], zero]) for c in q)
     p_next2 = tuple(jnp.concatenate([c[2:], zero, zero]) for c in p)
@@ -113,7 +113,7 @@ def solve_banded_steps(d, l1, l2, r):
         return _backward_step(carry, f_, y_, qn, pn)
 
     zeros = (jnp.zeros(shape, d[0].dtype),) * 2
-    _, z = jax.lax.scan(bwd, (zeros, zeros), (f, y, q_next, p_next2), reverse=True)
+    _, z = jax.lax.scan(bwd, (zeros, zeros), (f, y, q_next, p_next2), reverse=True, unroll=unroll)
     return z
 
 
@@ -206,7 +206,7 @@ def bands_to_planes(D: Array, L1: Array, L2: Array, rhs: Array):
 
 
 def solve_banded_batch_steps(D: Array, L1: Array, L2: Array, rhs: Array, method: str = "kernel",
-                             interpret: bool = False) -> Array:
+                             interpret: bool = False, unroll: int = 1) -> Array:
     """Solve a batch of banded systems (``[N, S, 2, 2]`` bands, rhs ``[N, S, 2]``) -> ``[N, S, 2]``.
 
     ``method``: ``"kernel"`` (:func:`solve_banded_kernel`) or ``"steps"`` (:func:`solve_banded_steps`).
@@ -215,5 +215,5 @@ def solve_banded_batch_steps(D: Array, L1: Array, L2: Array, rhs: Array, method:
     if method == "kernel":
         z0, z1 = solve_banded_kernel(d, l1, l2, r, interpret=interpret)
     else:
-        z0, z1 = solve_banded_steps(d, l1, l2, r)
+        z0, z1 = solve_banded_steps(d, l1, l2, r, unroll)
     return jnp.stack([z0.T, z1.T], axis=-1)

@@ -112,14 +112,16 @@ def pow2_at_least(n: int, minimum: int = 1) -> int:
 
 def bucket_for(problems: Sequence[NLPProblem], step_multiple: int = 64) -> Bucket:
     """Smallest bucket holding every problem: ``S`` = max T rounded up to ``step_multiple``,
-    disc counts rounded up to powers of two (static at least 8; moving 0 when there are none)."""
+    static-disc count rounded up to a multiple of 4 (at least 8), moving-disc count to a
+    multiple of 2 (0 when there are none):
+    every Newton step touches every disc slot at every step, so padding discs costs time."""
     if not problems:
         raise ProblemError("no problems given")
     t_max = max(int(p.T) for p in problems)
     m_static = max(sum(o.centers is None for o in p.obstacles) for p in problems)
     m_moving = max(sum(o.centers is not None for o in p.obstacles) for p in problems)
     steps = step_multiple * math.ceil(max(t_max, 1) / step_multiple)
-    return Bucket(steps, pow2_at_least(m_static, 8), 0 if m_moving == 0 else pow2_at_least(m_moving, 1))
+    return Bucket(steps, max(8, 4 * math.ceil(m_static / 4)), 2 * math.ceil(m_moving / 2))
 
 
 def merge_buckets(*buckets: Bucket) -> Bucket:

@@ -74,6 +74,19 @@ class SolverState(NamedTuple):
     inner: Array  # [] int, Newton steps taken in the current outer iteration
 
 
+def per_problem(static: SolverStatic, fn, *args):
+    """``fn`` mapped over the leading (batch) axis of ``args``: in chunks of ``static.chunk_lanes``
+    problems with ``lax.map`` (each chunk ``vmap``ped), or all at once with ``vmap`` (chunk 0, or a
+    batch no wider than a chunk). None picks 4 on CPUs and 0 on GPUs."""
+    chunk = static.chunk_lanes
+    if chunk is None:
+        chunk = 0 if jax.default_backend() == "gpu" else 4
+    width = jax.tree.leaves(args)[0].shape[0]
+    if chunk == 0 or width <= chunk:
+        return jax.vmap(fn)(*args)
+    return jax.lax.map(lambda a: fn(*a), args, batch_size=chunk)
+
+
 def multipliers(st: SolverState) -> derivatives.Multipliers:
     """The multipliers and penalties of a state."""
     return derivatives.Multipliers(st.lam_eq, st.mu_eq, st.lam_in, st.mu_in)
@@ -133,7 +146,7 @@ def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, st
         geom = geometry_of(x, p, static)
         return x, geom, derivatives.merit_value(x, geom, multipliers(s), p, derivatives.disc_planes(p))
 
-    return jax.vmap(one)(st, batch, dx, alpha)
+    return per_problem(static, one, st, batch, dx, alpha)
 
 
 def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic) -> _Search:
@@ -166,6 +179,10 @@ the batch) beats the blocked scan (measured on 2 CPU cores: 64 problems of 512 s
 against 14 ms; one problem 1.5 ms against 0.34 ms)."""
 
 
+STEPS_UNROLL = 4
+"""Unroll factor of the per-step recursion under ``"auto"`` (64 problems: 3.2 ms against 6.3 ms unrolled once)."""
+
+
 def resolve_linear_solver(static: SolverStatic, width: int) -> str:
     """The linear solver used for a batch of ``width``: ``static.linear_solver``, or for ``"auto"``
     the Pallas kernel on GPUs and, on CPUs, ``"steps"`` for wide batches and ``"scan"`` for narrow ones."""
@@ -182,7 +199,8 @@ def solve_bands(D: Array, L1: Array, L2: Array, rhs: Array, static: SolverStatic
     method = resolve_linear_solver(static, rhs.shape[0])
     if method in ("kernel", "steps"):
         interpret = jax.default_backend() != "gpu"
-        return banded_kernel.solve_banded_batch_steps(D, L1, L2, rhs, method, interpret=interpret)
+        unroll = static.scan_unroll if static.linear_solver != "auto" else STEPS_UNROLL
+        return banded_kernel.solve_banded_batch_steps(D, L1, L2, rhs, method, interpret=interpret, unroll=unroll)
     return banded.solve_banded_batch(D, L1, L2, rhs, static.block_size, method, static.scan_unroll)
 
 
@@ -193,7 +211,7 @@ def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic
     batch-last (:func:`lgpjax.nlp.banded.solve_banded_batch`); then :func:`line_search`.
     """
     with jax.named_scope("assembly"):
-        D, L1, L2, grad = jax.vmap(lambda s, p: damped_system(s, p, static))(st, batch)
+        D, L1, L2, grad = per_problem(static, lambda s, p: damped_system(s, p, static), st, batch)
     with jax.named_scope("linear_solve"):
         dx = -solve_bands(D, L1, L2, grad, static)
     slope = jnp.sum(grad * dx, axis=(1, 2))

@@ -38,7 +38,7 @@ from lgpjax.nlp import terms
 from lgpjax.nlp.compile_cache import enable_compile_cache
 from lgpjax.nlp.batch import Bucket, ProblemBatch, bucket_for, build_batch, take, to_device
 from lgpjax.nlp.multistart import expand_starts
-from lgpjax.nlp.newton import SolverState, init_state, newton_step_batch, outer_update
+from lgpjax.nlp.newton import SolverState, init_state, newton_step_batch, outer_update, per_problem
 from lgpjax.nlp.options import SolverOptions, SolverParams, SolverStatic
 from lgpjax.nlp.problem import Multipliers, NLPProblem, NLPSolution, problem_warnings
 from lgpjax.nlp.sharding import padded_width, shard
@@ -88,7 +88,7 @@ def tick_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic, prm: 
 
     def update(st):
         with jax.named_scope("outer_update"):
-            new = jax.vmap(lambda s, p: outer_update(s, p, prm))(st, batch)
+            new = per_problem(static, lambda s, p: outer_update(s, p, prm), st, batch)
         new = new._replace(inner=jnp.zeros_like(new.inner),
                            inner_done=new.done | (new.outer >= static.outer_iterations))
         mask = lambda a: end.reshape(end.shape + (1,) * (a.ndim - 1))  # noqa: E731
@@ -137,7 +137,7 @@ def _params(prm: SolverParams, dtype) -> SolverParams:
 @partial(jax.jit, static_argnums=2)
 def _solve_jit(batch: ProblemBatch, prm: SolverParams, static: SolverStatic) -> BatchSolution:
     prm = _params(prm, batch.init.dtype)
-    state = jax.vmap(lambda p: init_state(p, prm, static))(batch)
+    state = per_problem(static, lambda p: init_state(p, prm, static), batch)
     state = run_ticks(state, batch, static, prm, max_ticks(static))
     return jax.vmap(lambda s, p: finish(s, p, prm))(state, batch)
 
@@ -145,7 +145,7 @@ def _solve_jit(batch: ProblemBatch, prm: SolverParams, static: SolverStatic) -> 
 @partial(jax.jit, static_argnums=2)
 def _init_jit(batch: ProblemBatch, prm: SolverParams, static: SolverStatic) -> SolverState:
     prm = _params(prm, batch.init.dtype)
-    return jax.vmap(lambda p: init_state(p, prm, static))(batch)
+    return per_problem(static, lambda p: init_state(p, prm, static), batch)
 
 
 @partial(jax.jit, static_argnums=(3, 4))
