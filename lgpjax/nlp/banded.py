@@ -42,6 +42,8 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+
+from lgpjax.nlp.batch import pow2_at_least
 import numpy as np
 
 Array = jax.Array
@@ -354,7 +356,7 @@ def solve_block_tridiagonal_cyclic(A: Array, C: Array, rhs: Array) -> Array:
     blocks. Shapes as in :func:`solve_block_tridiagonal`.
     """
     nb = A.shape[0]
-    size = 1 << max(0, (nb - 1).bit_length())
+    size = pow2_at_least(nb)
     if size != nb:
         n = A.shape[1]
         eye = jnp.broadcast_to(jnp.eye(n, dtype=A.dtype).reshape((1, n, n) + (1,) * (A.ndim - 3)),

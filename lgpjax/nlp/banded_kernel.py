@@ -33,6 +33,8 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
+from lgpjax.nlp.batch import pow2_at_least
+
 Array = jax.Array
 
 
@@ -174,7 +176,7 @@ def solve_banded_kernel(d, l1, l2, r, *, lanes: int = 128, interpret: bool = Fal
     from jax.experimental import pallas as pl
 
     S, N = d[0].shape
-    S2 = 1 << max(0, (S - 1).bit_length())
+    S2 = pow2_at_least(S)
     N2 = -(-N // lanes) * lanes
     dtype = d[0].dtype
 
