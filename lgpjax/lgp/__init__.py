@@ -1,10 +1,54 @@
-"""Logic-geometric programming: from data segments and skeletons to trajectory NLPs.
+"""Logic-geometric programming: from data segments and skeletons to trajectory NLPs, plans and runs.
 
-  lgpjax.lgp.segment_problem  the symbolic problem of a MoGaze segment (DESIGN.md section 2).
-  lgpjax.lgp.skeleton_nlp     the trajectory NLP of a skeleton in a scene (DESIGN.md sections 3-4).
+  lgpjax.lgp.segment_problem  the symbolic problem of a MoGaze segment.
+  lgpjax.lgp.skeleton_nlp     the trajectory NLP of a skeleton in a scene (the only builder).
+  lgpjax.lgp.task             :class:`SegmentTask`, the static description of one planner run.
+  lgpjax.lgp.ground_truth     Experiment A's task of a segment: the recorded human, degraded.
+  lgpjax.lgp.human_obstacles  a :class:`~lgpjax.geometry.HumanForecast` as NLP discs.
+  lgpjax.lgp.state            deduced symbolic state plus the human's intention.
+  lgpjax.lgp.planner          search, candidates, ranking order, re-solve from elapsed time; :func:`plan`.
+  lgpjax.lgp.dynamic          one segment's run: single planning or Dynamic LGP (Algorithm 1).
+  lgpjax.lgp.executor         the 10 Hz world: execution, attach / detach, clearance checks.
+  lgpjax.lgp.lockstep         many runs in lockstep with batched ranking and solving.
+  lgpjax.lgp.nlp_calls        the planner's only calls into the NLP solver.
 """
 
+from lgpjax.lgp.dynamic import SegmentRun, ground_truth_forecaster
+from lgpjax.lgp.executor import ExecutorConfig
+from lgpjax.lgp.ground_truth import GroundTruthHuman, ground_truth_task
+from lgpjax.lgp.human_obstacles import HumanObstacles, human_at_onsets, human_obstacles
+from lgpjax.lgp.lockstep import ShapeBucket, Timers, run_lockstep, run_segment
+from lgpjax.lgp.nlp_calls import NLPSettings
+from lgpjax.lgp.planner import DYNAMIC, SINGLE, ModeConfig, PlannerConfig, PlanResult, plan
 from lgpjax.lgp.segment_problem import segment_problem
-from lgpjax.lgp.skeleton_nlp import PhaseDurations, skeleton_nlp
+from lgpjax.lgp.skeleton_nlp import Phase, PhaseDurations, skeleton_nlp, skeleton_phases
+from lgpjax.lgp.task import SegmentTask, make_task
 
-__all__ = ["PhaseDurations", "segment_problem", "skeleton_nlp"]
+__all__ = [
+    "DYNAMIC",
+    "SINGLE",
+    "ExecutorConfig",
+    "GroundTruthHuman",
+    "HumanObstacles",
+    "ModeConfig",
+    "NLPSettings",
+    "Phase",
+    "PhaseDurations",
+    "PlanResult",
+    "PlannerConfig",
+    "SegmentRun",
+    "SegmentTask",
+    "ShapeBucket",
+    "Timers",
+    "ground_truth_forecaster",
+    "ground_truth_task",
+    "human_at_onsets",
+    "human_obstacles",
+    "make_task",
+    "plan",
+    "run_lockstep",
+    "run_segment",
+    "segment_problem",
+    "skeleton_nlp",
+    "skeleton_phases",
+]

@@ -18,10 +18,25 @@ the scoped ``jax.enable_x64`` context (the global JAX setting is not changed).
 Importing this package does not import JAX; the solver names load it on first use.
 """
 
-from lgpjax.nlp.batch import Bucket, ProblemBatch, ProblemError, bucket_for, build_batch, merge_buckets
+from lgpjax.nlp.batch import (
+    Bucket,
+    ProblemBatch,
+    ProblemError,
+    bucket_for,
+    build_batch,
+    merge_buckets,
+)
 from lgpjax.nlp.init_path import initial_path
 from lgpjax.nlp.options import SolverOptions
-from lgpjax.nlp.problem import DEFAULT_TOL, Multipliers, NLPProblem, NLPSolution, Obstacle, Waypoint, Weights
+from lgpjax.nlp.problem import (
+    DEFAULT_TOL,
+    Multipliers,
+    NLPProblem,
+    NLPSolution,
+    Obstacle,
+    Waypoint,
+    Weights,
+)
 from lgpjax.nlp.warm import shifted_warm_start
 
 # Names whose modules import JAX (or casadi) are loaded on first access, so that

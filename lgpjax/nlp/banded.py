@@ -42,9 +42,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from lgpjax.nlp.batch import pow2_at_least
-import numpy as np
 
 Array = jax.Array
 

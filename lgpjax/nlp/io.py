@@ -43,7 +43,15 @@ from typing import Any, NoReturn
 import numpy as np
 
 from lgpjax.errors import LgpjaxError
-from lgpjax.nlp.problem import MAX_STEPS, Multipliers, NLPProblem, NLPSolution, Obstacle, Waypoint, Weights
+from lgpjax.nlp.problem import (
+    MAX_STEPS,
+    Multipliers,
+    NLPProblem,
+    NLPSolution,
+    Obstacle,
+    Waypoint,
+    Weights,
+)
 
 
 class NLPInputError(LgpjaxError):

@@ -16,8 +16,15 @@ import numpy as np
 
 from lgpjax.errors import ConfigError
 from lgpjax.nlp import terms
+from lgpjax.nlp.batch import (
+    Bucket,
+    ProblemBatch,
+    build_batch,
+    pow2_at_least,
+    take,
+    to_device,
+)
 from lgpjax.nlp.compile_cache import enable_compile_cache
-from lgpjax.nlp.batch import Bucket, ProblemBatch, build_batch, pow2_at_least, take, to_device
 from lgpjax.nlp.problem import NLPProblem
 
 

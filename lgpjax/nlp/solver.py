@@ -35,10 +35,23 @@ import numpy as np
 
 from lgpjax.errors import ConfigError
 from lgpjax.nlp import terms
+from lgpjax.nlp.batch import (
+    Bucket,
+    ProblemBatch,
+    bucket_for,
+    build_batch,
+    take,
+    to_device,
+)
 from lgpjax.nlp.compile_cache import enable_compile_cache
-from lgpjax.nlp.batch import Bucket, ProblemBatch, bucket_for, build_batch, take, to_device
 from lgpjax.nlp.multistart import expand_starts
-from lgpjax.nlp.newton import SolverState, init_state, newton_step_batch, outer_update, per_problem
+from lgpjax.nlp.newton import (
+    SolverState,
+    init_state,
+    newton_step_batch,
+    outer_update,
+    per_problem,
+)
 from lgpjax.nlp.options import SolverOptions, SolverParams, SolverStatic
 from lgpjax.nlp.problem import Multipliers, NLPProblem, NLPSolution, problem_warnings
 from lgpjax.nlp.sharding import padded_width, shard

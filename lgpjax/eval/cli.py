@@ -1,0 +1,50 @@
+"""``lgpjax eval``: single planning and Dynamic LGP on every selected segment, the paper's table."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="Experiment A: single planning and Dynamic LGP on all set-table segments, table, figures, animation",
+        description=(
+            "Run every planning mode of the config (single planning and Dynamic LGP by default) on every "
+            "selected set-table segment (63 with the default synthetic data, generated on first use), all "
+            "segments of a mode in lockstep with batched NLP ranking and solving. One JSON line per segment and "
+            "mode is appended to DIR/segments.jsonl as each run finishes; DIR/summary.json holds the paper's "
+            "table, DIR/report.md puts it beside the paper's numbers with figures and an animation."
+        ),
+    )
+    parser.add_argument("--config", type=Path, default=None,
+                        help="experiment settings (YAML; e.g. configs/experiment_gt.yaml; default: built-in defaults)")
+    parser.add_argument("--out", type=Path, required=True, help="output directory DIR")
+    parser.add_argument("--resume", action="store_true", help="skip the runs already in DIR/segments.jsonl")
+    parser.add_argument("--limit", type=int, default=None, help="only the first N segments")
+    parser.add_argument("--data-dir", default=None,
+                        help="MoGaze-format directory (default: the config's, $LGPJAX_DATA_DIR or the synthetic data)")
+    parser.add_argument("--unbatched", action="store_true", help="run one segment at a time (the batching baseline)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lgpjax.eval.config import ExperimentConfig, load_experiment_config
+    from lgpjax.eval.runner import run_experiment
+
+    config = load_experiment_config(args.config) if args.config else ExperimentConfig()
+    summary = run_experiment(
+        config, args.out, resume=args.resume, limit=args.limit, data_dir=args.data_dir, config_path=args.config,
+        batched=not args.unbatched, progress=not args.no_progress,
+    )
+    print(f"{'mode':>10} {'runs':>5} {'success':>8} {'time red.':>14} {'path ratio':>14} {'replans':>12}")
+    for mode, row in summary["modes"].items():
+        def stat(s):
+            return "-" if s["mean"] is None else f"{s['mean']:.3f}±{s['std']:.3f}"
+        rate = "-" if row["success_rate"] is None else f"{100 * row['success_rate']:.1f}%"
+        print(f"{mode:>10} {row['n_segments']:>5} {rate:>8} {stat(row['task_time_reduction']):>14} "
+              f"{stat(row['path_ratio']):>14} {stat(row['replans']):>12}")
+    print(f"wall {summary['wall_s']:.1f} s on {summary['device']}; results in {args.out}")
+    return 0

@@ -1,0 +1,333 @@
+"""``report.md``, the PNG figures and the GIF animation of an evaluation.
+
+Figures (matplotlib, Agg backend), in ``DIR/figures/``:
+
+* ``time_vs_skeleton_length.png``: per search (a planning moment that ranked and solved
+  candidates), the total time (ranking share + solves) and the NLPs solved until the
+  first feasible one, against the skeleton length;
+* ``time_vs_progress.png``: per planning moment of the re-planning modes (searches and
+  re-solves), the time and the remaining skeleton length against task progress
+  (step / completion step of its run);
+* ``paths.png``: one segment from above: furniture and chairs, the human's path (red)
+  and every mode's executed robot path (single planning green, dynamic blue);
+
+and ``DIR/animation.gif``: the same segment over time, robot, human and objects moving.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from lgpjax.eval.config import ExperimentConfig
+from lgpjax.eval.metrics import PAPER_EXPERIMENT_A, segment_key
+from lgpjax.fileio import atomic_write_bytes, atomic_write_text, make_output_dir
+
+MODE_COLORS = {"single": "tab:green", "dynamic": "tab:blue"}
+OTHER_COLORS = ("tab:orange", "tab:purple", "tab:brown", "tab:olive", "tab:cyan")
+HUMAN_COLOR = "tab:red"
+OBJECT_COLORS = {"red": "red", "green": "green", "blue": "blue", "pink": "hotpink"}
+
+
+def mode_color(mode: str, modes: Sequence[str]) -> str:
+    if mode in MODE_COLORS:
+        return MODE_COLORS[mode]
+    others = [m for m in modes if m not in MODE_COLORS]
+    return OTHER_COLORS[others.index(mode) % len(OTHER_COLORS)] if mode in others else "black"
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def _fmt(stat, digits: int = 3, percent: bool = False) -> str:
+    if stat is None:
+        return "–"
+    if isinstance(stat, (int, float)):
+        return f"{100 * stat:.1f} %" if percent else f"{stat:.{digits}f}"
+    if isinstance(stat, tuple):
+        mean, std = stat
+        return f"{mean:.{digits}f} ± {std:.{digits}f}"
+    if stat.get("mean") is None:
+        return "–"
+    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f} (n={stat['n']})"
+
+
+def example_index(records: Sequence[dict], keys: list[tuple], modes: Sequence[str], chosen: int | None) -> int:
+    """The segment drawn: ``chosen``, else the first where every mode succeeded, else 0."""
+    if chosen is not None:
+        return min(chosen, len(keys) - 1)
+    ok = {(segment_key(r), r["mode"]) for r in records if r["success"]}
+    for i, key in enumerate(keys):
+        if all((key, m) in ok for m in modes):
+            return i
+    return 0
+
+
+def _draw_scene(ax, scene: dict) -> None:
+    from matplotlib.patches import Circle
+
+    for loc in scene["locations"]:
+        c = loc["center"]
+        ax.add_patch(Circle(c, loc["obstacle_radius"], color="0.75", zorder=1))
+        ax.add_patch(Circle(c, loc["area_radius"], fill=False, ls="--", lw=0.6, color="0.5", zorder=1))
+        ax.add_patch(Circle(c, loc["limit_radius"], fill=False, ls=":", lw=0.8, color="0.3", zorder=1))
+        ax.text(c[0], c[1], loc["name"], ha="center", va="center", fontsize=7, zorder=2)
+    names = {loc["name"] for loc in scene["locations"]}
+    for ob in scene["obstacles"]:
+        if ob["name"] not in names:
+            ax.add_patch(Circle(ob["center"], ob["radius"], color="0.6", zorder=1))
+    ax.set_aspect("equal")
+    ax.set_xlim(-3.5, 3.5)
+    ax.set_ylim(-3.5, 3.5)
+    ax.grid(alpha=0.3)
+
+
+def figure_paths(records_of_segment: dict[str, dict], modes: Sequence[str], path: Path) -> None:
+    """Single (green), dynamic (blue) and human (red) paths of one segment."""
+    plt = _pyplot()
+    first = next(iter(records_of_segment.values()))
+    fig, ax = plt.subplots(figsize=(6, 6))
+    _draw_scene(ax, first["scene"])
+    human = np.asarray(first["human_path"], float)
+    if human.size:
+        ax.plot(human[:, 0], human[:, 1], color=HUMAN_COLOR, lw=1.2, label="human (degraded)")
+    for mode in modes:
+        r = records_of_segment.get(mode)
+        if r is None:
+            continue
+        robot = np.asarray(r["robot_path"], float)
+        ax.plot(robot[:, 0], robot[:, 1], color=mode_color(mode, modes), lw=1.6,
+                label=f"{mode} ({'ok' if r['success'] else 'failed'}, {r['path_length']:.1f} m)")
+        ax.plot(*robot[0], "o", color=mode_color(mode, modes), ms=4)
+    if human.size:
+        ax.plot(*human[0], "o", color=HUMAN_COLOR, ms=4)
+        ax.plot(*human[-1], "x", color=HUMAN_COLOR, ms=6)
+    ax.set_title(f"{first['task']} (o start, x human removed)")
+    ax.legend(loc="lower left", fontsize=7)
+    _save(fig, path)
+    plt.close(fig)
+
+
+def figure_time_vs_length(records: Sequence[dict], modes: Sequence[str], path: Path) -> None:
+    """Total time and NLPs solved per search against the skeleton length."""
+    plt = _pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    for mode in modes:
+        events = [e for r in records if r["mode"] == mode for e in r["nlp"] if e["kind"] == "search"]
+        if not events:
+            continue
+        x = np.array([e["skeleton_length"] for e in events], float)
+        jitter = (np.random.default_rng(0).random(len(x)) - 0.5) * 0.4
+        c = mode_color(mode, modes)
+        a.scatter(x + jitter, [e["seconds"] for e in events], s=9, color=c, alpha=0.6, label=mode)
+        b.scatter(x + jitter, [e["nlps_solved"] for e in events], s=9, color=c, alpha=0.6, label=mode)
+    a.set_xlabel("skeleton length (actions)")
+    a.set_ylabel("total time per search (s, batch share)")
+    a.set_yscale("log")
+    b.set_xlabel("skeleton length (actions)")
+    b.set_ylabel("NLPs solved until feasible")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    _save(fig, path)
+    plt.close(fig)
+
+
+def figure_time_vs_progress(records: Sequence[dict], modes: Sequence[str], path: Path) -> None:
+    """Time and remaining skeleton length per planning moment against task progress."""
+    plt = _pyplot()
+    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for mode in modes:
+        runs = [r for r in records if r["mode"] == mode]
+        for kind, marker in (("reopt", "."), ("search", "o")):
+            pts = [(e["step"] / max(r["completion_steps"], 1), e["seconds"], e["skeleton_length"])
+                   for r in runs for e in r["nlp"] if e["kind"] == kind]
+            if not pts:
+                continue
+            p = np.asarray(pts, float)
+            c = mode_color(mode, modes)
+            a.scatter(p[:, 0], p[:, 1], s=8 if kind == "reopt" else 14, marker=marker, color=c, alpha=0.5,
+                      label=f"{mode} {kind}")
+            b.scatter(p[:, 0], p[:, 2], s=8 if kind == "reopt" else 14, marker=marker, color=c, alpha=0.5)
+    a.set_ylabel("total time (s, batch share)")
+    a.set_yscale("log")
+    b.set_ylabel("skeleton length (actions)")
+    b.set_xlabel("task progress (step / completion step)")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+    a.legend(fontsize=7)
+    _save(fig, path)
+    plt.close(fig)
+
+
+def _object_track(points: list, n_steps: int) -> np.ndarray:
+    """``[n_steps, 2]`` positions from change points ``[step, x, y]`` (held between them)."""
+    out = np.full((n_steps, 2), np.nan)
+    pts = sorted(points, key=lambda p: p[0])
+    for i, (step, x, y) in enumerate(pts):
+        end = pts[i + 1][0] if i + 1 < len(pts) else n_steps
+        out[int(step): int(end)] = (x, y)
+    return out
+
+
+def _object_style(name: str) -> tuple[str, str]:
+    color = next((c for k, c in OBJECT_COLORS.items() if k in name), "0.3")
+    marker = "o" if name.startswith("cup") else "s" if name.startswith("plate") else "^" if name == "jug" else "v"
+    return color, marker
+
+
+def animation_gif(record: dict, path: Path, stride: int, fps: int) -> None:
+    """A GIF of one run: robot (mode colour), human (red), objects, every ``stride`` steps."""
+    plt = _pyplot()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.patches import Circle
+
+    robot = np.asarray(record["robot_path"], float)
+    human = np.asarray(record["human_path"], float)
+    n = robot.shape[0]
+    objects = {o: _object_track(pts, n) for o, pts in record["object_paths"].items()}
+    fig, ax = plt.subplots(figsize=(5, 5))
+    _draw_scene(ax, record["scene"])
+    color = mode_color(record["mode"], [record["mode"]])
+    trail, = ax.plot([], [], color=color, lw=1)
+    robot_disc = Circle(robot[0], record["scene"]["robot_radius"], color=color, zorder=4)
+    human_disc = Circle((np.nan, np.nan), record["scene"]["human_radius"], color=HUMAN_COLOR, alpha=0.8, zorder=4)
+    ax.add_patch(robot_disc)
+    ax.add_patch(human_disc)
+    markers = {}
+    for o in objects:
+        c, m = _object_style(o)
+        markers[o], = ax.plot([], [], marker=m, color=c, ms=5, ls="", zorder=5)
+    title = ax.set_title("")
+    frames = list(range(0, n, stride)) + ([n - 1] if (n - 1) % stride else [])
+
+    def draw(k: int):
+        trail.set_data(robot[: k + 1, 0], robot[: k + 1, 1])
+        robot_disc.center = robot[k]
+        human_disc.center = human[k] if k < len(human) else (np.nan, np.nan)
+        for o, track in objects.items():
+            markers[o].set_data([track[k, 0]], [track[k, 1]])
+        title.set_text(f"{record['task']} {record['mode']}  t = {k / 10:.1f} s")
+        return [trail, robot_disc, human_disc, title, *markers.values()]
+
+    animation = FuncAnimation(fig, draw, frames=frames, blit=False)
+    tmp = path.with_name(f".{path.name}.partial.gif")
+    try:
+        animation.save(tmp, writer=PillowWriter(fps=fps), dpi=70)
+        atomic_write_bytes(path, tmp.read_bytes())
+    finally:
+        tmp.unlink(missing_ok=True)
+        plt.close(fig)
+
+
+def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[str]) -> str:
+    """``report.md``: the measured table beside the paper's, failures, stage times, figures."""
+    modes = list(summary["modes"])
+    head = "| metric | " + " | ".join(
+        (f"paper {m} | {m}" if m in PAPER_EXPERIMENT_A else m) for m in modes) + " |"
+    sep = "|---|" + "|".join(("---|---" if m in PAPER_EXPERIMENT_A else "---") for m in modes) + "|"
+    rows = [
+        ("success rate", "success_rate", 3, True),
+        ("success rate ignoring collisions", "success_rate_ignoring_collisions", 3, True),
+        ("symbolic plan time (s)", "symbolic_plan_time", 4, False),
+        ("task time reduction", "task_time_reduction", 3, False),
+        ("path ratio", "path_ratio", 3, False),
+        ("replans (symbolic searches per run)", "replans", 2, False),
+        ("IoU (the reference's formula)", "iou_reference", 2, False),
+        ("set IoU", "iou_set", 2, False),
+    ]
+    how = "all segments of a mode in lockstep" if summary["batched"] else "one segment at a time"
+    invocations = summary.get("invocations", 1)
+    if invocations > 1:
+        how += f", summed over {invocations} resumed invocations"
+    lines = [f"# {config.name}", "",
+             f"{summary['n_segments']} segments; device: {summary['device']}; wall time {summary['wall_s']:.1f} s "
+             f"({how}).", "",
+             head, sep]
+    for label, key, digits, percent in rows:
+        cells = []
+        for m in modes:
+            ours = summary["modes"][m].get(key)
+            if m in PAPER_EXPERIMENT_A:
+                cells.append(_fmt(PAPER_EXPERIMENT_A[m].get(key), digits, percent))
+            cells.append(_fmt(ours, digits, percent))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    loose = [("success rate", "success_rate", 3, True), ("task time reduction", "task_time_reduction", 3, False),
+             ("path ratio", "path_ratio", 3, False), ("replans", "replans", 2, False)]
+    lines += ["", "Counted as the reference implementation does, without the clearance check against the true human "
+              "(a run whose only fault was a collision counts as a success):", "", head, sep]
+    for label, key, digits, percent in loose:
+        cells = []
+        for m in modes:
+            if m in PAPER_EXPERIMENT_A:
+                cells.append(_fmt(PAPER_EXPERIMENT_A[m].get(key), digits, percent))
+            cells.append(_fmt(summary["modes"][m]["ignoring_collisions"][key], digits, percent))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "Failures by kind:", ""]
+    for m in modes:
+        reasons = summary["modes"][m]["failure_reasons"]
+        text = ", ".join(f"{k}: {v}" for k, v in sorted(reasons.items())) or "none"
+        col = summary["modes"][m]["collisions"]
+        after = col.get("first_human_collision_after_the_robot_finished")
+        lines.append(f"- {m}: {text}; runs with a collision: {col['runs']} (with the human: {col['with_human']}, "
+                     f"the robot standing still when the human reached it: {col['robot_still_at_first_human_collision']}"
+                     + ("" if after is None else f", after the robot had finished its part: {after}")
+                     + f"; with furniture or chairs: {col['with_furniture_or_chairs']})")
+    for m in modes:
+        x = summary["modes"][m]["searches"]
+        lines.append(f"- {m}: {x['total']} symbolic searches, the largest with {x['largest_count']} tie-shortest "
+                     f"skeletons; {x['capped']} capped at planner.max_skeletons = {config.planner.max_skeletons}")
+    stages = summary["stages"]["seconds"]
+    lines += ["", "Wall time by stage (s): " + ", ".join(f"{k} {v:.1f}" for k, v in stages.items()), "",
+              "Definitions: success = the deduced final state is a goal state, no collision with furniture, chairs "
+              "or the true human, no timeout; task time reduction = completion / the human's original segment "
+              "duration in 120 Hz frames (successful runs); path ratio = path length / the "
+              f"{config.reference_mode} path on segments where both succeed; replans = symbolic searches per "
+              "successful run, the first included; IoU (the reference's formula) = mean of min(k, n) / n "
+              f"(k = {config.human.carries_kept} carries kept by the human, n carries of the segment) over every "
+              f"segment of {', '.join(config.tasks)} before the {config.min_carries}-{config.max_carries} carry filter; set IoU = |human objects ∩ task objects| / |union| "
+              "per evaluated segment.", ""]
+    for name in figures:
+        lines += [f"![{name}]({name})", ""]
+    return "\n".join(lines)
+
+
+def write_report(out: Path, records: Sequence[dict], summary: dict, config: ExperimentConfig) -> list[str]:
+    """Write ``report.md``, the figures and the animation into ``out``; returns the files written."""
+    modes = [m.name for m in config.modes]
+    written: list[str] = []
+    figures: list[str] = []
+    keys = list(dict.fromkeys(segment_key(r) for r in records))
+    if config.report.figures and records:
+        make_output_dir(out / "figures")
+        figure_time_vs_length(records, modes, out / "figures" / "time_vs_skeleton_length.png")
+        figure_time_vs_progress(records, modes, out / "figures" / "time_vs_progress.png")
+        figures += ["figures/time_vs_skeleton_length.png", "figures/time_vs_progress.png"]
+        index = example_index(records, keys, modes, config.report.example_segment)
+        of_segment = {r["mode"]: r for r in records if segment_key(r) == keys[index]}
+        figure_paths(of_segment, modes, out / "figures" / "paths.png")
+        figures.append("figures/paths.png")
+        if config.report.animation:
+            mode = config.report.animation_mode or modes[-1]
+            if mode in of_segment:
+                animation_gif(of_segment[mode], out / "animation.gif", config.report.animation_stride,
+                              config.report.animation_fps)
+                figures.append("animation.gif")
+    atomic_write_text(out / "report.md", report_markdown(summary, config, figures) + "\n")
+    written += ["report.md", *figures]
+    return written

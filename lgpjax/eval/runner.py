@@ -1,0 +1,286 @@
+"""``lgpjax eval``'s engine: every selected segment in every mode, in lockstep, with resume.
+
+Outputs in ``DIR``:
+
+* ``config.json``: the resolved experiment settings;
+* ``segments.jsonl``: one JSON line per (segment, mode) run, appended and ``fsync``-ed
+  as each run finishes (so a killed evaluation loses nothing finished; a line cut off by
+  the kill is dropped on resume);
+* ``summary.json``: the paper's table for every mode (:func:`lgpjax.eval.metrics.summarize`),
+  the wall times per stage (summed over resumed invocations, kept in ``stages.json`` as
+  each run finishes) and the device;
+* ``report.md`` with ``figures/*.png`` and ``animation.gif`` (:mod:`lgpjax.eval.report`).
+
+With ``resume`` the runs already in ``segments.jsonl`` are skipped (the settings must be
+those of ``config.json``); without it an existing ``segments.jsonl`` with results is an
+error, never overwritten.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from lgpjax.errors import ConfigError
+from lgpjax.eval.config import ExperimentConfig
+from lgpjax.eval.metrics import segment_key, summarize
+from lgpjax.fileio import OutputPathError, atomic_write_text, check_output_path, make_output_dir
+from lgpjax.lgp.lockstep import ShapeBucket, Timers, run_lockstep
+from lgpjax.lgp.task import SegmentTask
+
+SEGMENTS_FILE = "segments.jsonl"
+CONFIG_FILE = "config.json"
+SUMMARY_FILE = "summary.json"
+TIMES_FILE = "stages.json"
+
+
+class ResultsFileError(ConfigError):
+    """``segments.jsonl`` cannot be used for a resume (the message names the file and line)."""
+
+
+def read_records(path: Path) -> list[dict]:
+    """The records of a ``segments.jsonl``; a last line cut off by a kill (no newline) is dropped from the file."""
+    if not path.exists():
+        return []
+    text = path.read_text(encoding="utf-8")
+    lines = text.split("\n")
+    records = []
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError as error:
+            last = number == len(lines) and not text.endswith("\n")
+            if last:
+                kept = "\n".join(lines[: number - 1])
+                atomic_write_text(path, kept + ("\n" if kept else ""))
+                break
+            raise ResultsFileError(f"{path}:{number}: not a JSON record ({error.msg}); remove the line or "
+                                   "start a new --out directory") from None
+        if not isinstance(records[-1], dict) or "mode" not in records[-1] or "segment" not in records[-1]:
+            raise ResultsFileError(f"{path}:{number}: not a segment record (needs 'segment' and 'mode')")
+    return records
+
+
+def append_record(path: Path, record: dict) -> None:
+    """Append one JSON line and ``fsync`` it."""
+    line = json.dumps(record, separators=(",", ":")) + "\n"
+    with open(path, "a", encoding="utf-8") as handle:
+        handle.write(line)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def _comparable(settings: dict) -> dict:
+    return {k: v for k, v in settings.items() if k != "report"}
+
+
+def load_tasks(config: ExperimentConfig, data_dir: str | Path | None = None, limit: int | None = None,
+               ) -> tuple[list[SegmentTask], list[int], Path]:
+    """``(tasks, reference carry counts, data directory)`` of the experiment.
+
+    The carry counts are those of every stretch of the selected tasks before the carry
+    filter (the reference's IoU population).
+    """
+    from lgpjax.data.cache import resolve_data_dir
+    from lgpjax.data.loader import load_dataset
+    from lgpjax.data.segments import find_dataset_segments, task_stretches
+    from lgpjax.lgp.ground_truth import ground_truth_task
+    from lgpjax.symbolic import load_domain
+
+    directory = Path(resolve_data_dir(data_dir if data_dir is not None else config.data_dir, seed=config.seed))
+    dataset = load_dataset(directory)
+    segments = find_dataset_segments(dataset, tasks=config.tasks, min_carries=config.min_carries,
+                                     max_carries=config.max_carries)
+    if limit is not None:
+        segments = segments[:limit]
+    counts = [s.n_carries for name in dataset for s in task_stretches(dataset[name]) if s.task in config.tasks]
+    domain = load_domain(config.domain_path())
+    tasks = [ground_truth_task(domain, dataset[s.recording], s, config.human) for s in segments]
+    return tasks, counts, directory
+
+
+def device_description() -> str:
+    """JAX's default device and the host CPU."""
+    import jax
+
+    devices = jax.devices()
+    return f"{devices[0].platform}: {devices[0].device_kind} x{len(devices)} (host {platform.machine()}, {os.cpu_count()} cores)"
+
+
+def run_experiment(
+    config: ExperimentConfig,
+    out_dir: str | Path,
+    *,
+    resume: bool = False,
+    limit: int | None = None,
+    data_dir: str | Path | None = None,
+    config_path: str | Path | None = None,
+    batched: bool = True,
+    progress: bool = True,
+    write_report: bool = True,
+    log: Callable[[str], None] = print,
+    timers: Timers | None = None,
+    tasks: list[SegmentTask] | None = None,
+) -> dict:
+    """Run the experiment into ``out_dir`` (module docstring); returns the summary.
+
+    Args:
+      config: the settings.
+      out_dir: the output directory.
+      resume: skip the runs already in ``segments.jsonl``.
+      limit: only the first ``limit`` selected segments.
+      data_dir: overrides ``config.data_dir``.
+      config_path: the YAML file the settings came from (never overwritten).
+      batched: all segments of a mode in lockstep (True) or one segment at a time.
+      progress: show a progress bar.
+      write_report: write ``report.md``, figures and the animation.
+      log: one-line messages.
+      timers: stage timers to add to (a fresh one otherwise).
+      tasks: the tasks to run instead of the config's segments (scripted scenarios); the
+        IoU population is then their object counts.
+    """
+    if limit is not None and limit < 1:
+        raise ConfigError(f"--limit must be >= 1, got {limit}")
+    out = Path(out_dir)
+    check_output_path(out, inputs=[config_path, _data_input(config, data_dir)], kind="dir", flag="--out")
+    results = out / SEGMENTS_FILE
+    settings = json.loads(json.dumps(config.to_json()))  # tuples as lists, as config.json holds them
+    if results.exists() and results.stat().st_size > 0 and not resume:
+        raise OutputPathError(f"--out {out}: {results} already holds results; pass --resume to continue them "
+                              "or choose another directory")
+    previous = out / CONFIG_FILE
+    if resume and previous.exists():
+        try:
+            old = json.loads(previous.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as error:
+            raise ResultsFileError(f"{previous}: not JSON ({error.msg})") from None
+        if _comparable(old) != _comparable(settings):
+            changed = sorted(k for k in set(old) | set(settings) if k != "report" and old.get(k) != settings.get(k))
+            raise ConfigError(f"--resume {out}: the settings differ from {previous} (changed: {', '.join(changed)}); "
+                              "use the same config or another --out")
+    timers = timers or Timers()
+    previous_times = _previous_times(out / TIMES_FILE, resume)
+    wall_start = time.perf_counter()
+    with timers.stage("data"):
+        if tasks is None:
+            tasks, counts, directory = load_tasks(config, data_dir, limit)
+        else:
+            tasks = list(tasks)[:limit] if limit is not None else list(tasks)
+            counts, directory = [len(t.objects) for t in tasks], Path("<given tasks>")
+    make_output_dir(out)
+    atomic_write_text(previous, json.dumps(settings, indent=1) + "\n")
+    done = {(segment_key(r), r["mode"]) for r in read_records(results)} if resume else set()
+    log(f"data: {directory} ({len(tasks)} segments); modes: {', '.join(m.name for m in config.modes)}; "
+        f"{len(done)} runs already in {results}")
+    total = sum(1 for m in config.modes for t in tasks if (_task_key(t), m.name) not in done)
+    bar = _progress(total, progress)
+    shared = ShapeBucket()  # one padded NLP shape for every mode and group: the solver compiles once for all
+    try:
+        for mode in config.modes:
+            pending = [t for t in tasks if (_task_key(t), mode.name) not in done]
+            if not pending:
+                continue
+
+            def finished(record: dict) -> None:
+                append_record(results, record)
+                _write_times(out / TIMES_FILE, previous_times, time.perf_counter() - wall_start, timers)
+                bar.update(1)
+                bar.set_postfix_str(f"{mode.name} {record['task']} {'ok' if record['success'] else 'failed'}")
+
+            groups = [pending] if batched else [[t] for t in pending]
+            for group in groups:
+                run_lockstep(group, mode, config.planner, config.executor, on_finish=finished, timers=timers,
+                             bucket=shared)
+    finally:
+        bar.close()
+    keys = {_task_key(t) for t in tasks}
+    records = [r for r in read_records(results) if segment_key(r) in keys]
+    wall = time.perf_counter() - wall_start
+    totals = _write_times(out / TIMES_FILE, previous_times, wall, timers)
+    summary = {
+        "name": config.name,
+        "n_segments": len(tasks),
+        "modes": summarize(records, [m.name for m in config.modes], config.reference_mode,
+                           reference_carry_counts=counts, carries_kept=config.human.carries_kept),
+        "wall_s": totals["wall_s"],
+        "stages": totals["stages"],
+        "invocations": totals["invocations"],
+        "this_invocation": {"wall_s": wall, "stages": timers.to_json()},
+        "device": device_description(),
+        "batched": batched,
+        "data_dir": str(directory),
+        "limit": limit,
+    }
+    atomic_write_text(out / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
+    if write_report:
+        from lgpjax.eval.report import write_report as write
+
+        with timers.stage("bookkeeping"):
+            write(out, records, summary, config)
+    return summary
+
+
+def _previous_times(path: Path, resume: bool) -> dict | None:
+    """The stage times of earlier invocations (``stages.json``) when resuming."""
+    if not (resume and path.exists()):
+        return None
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+        old["stages"]["seconds"], old["wall_s"]  # noqa: B018 - shape check
+        return old
+    except (json.JSONDecodeError, KeyError, TypeError):
+        raise ResultsFileError(f"{path}: not a stage-times record; remove it to start the sums anew") from None
+
+
+def _write_times(path: Path, previous: dict | None, wall: float, timers: Timers) -> dict:
+    """Write and return the wall and stage times of this invocation plus ``previous`` ones."""
+    now = {"wall_s": wall, "stages": timers.to_json(), "invocations": 1}
+    if previous is not None:
+        seconds = {k: previous["stages"]["seconds"].get(k, 0.0) + v for k, v in now["stages"]["seconds"].items()}
+        calls = {k: previous["stages"].get(k, 0) + v for k, v in now["stages"].items() if k != "seconds"}
+        now = {"wall_s": previous["wall_s"] + wall, "stages": {"seconds": seconds, **calls},
+               "invocations": previous.get("invocations", 1) + 1}
+    atomic_write_text(path, json.dumps(now, indent=1) + "\n")
+    return now
+
+
+def _data_input(config: ExperimentConfig, data_dir: str | Path | None) -> Path:
+    """The data directory the run will read (without generating it)."""
+    from lgpjax.data.cache import DATA_DIR_ENV, default_dataset_dir
+
+    chosen = data_dir if data_dir is not None else config.data_dir
+    if chosen is None:
+        chosen = os.environ.get(DATA_DIR_ENV) or default_dataset_dir(config.seed)
+    return Path(chosen)
+
+
+def _task_key(task: SegmentTask) -> tuple:
+    seg = task.segment
+    if "recording" in seg:
+        return (seg["recording"], int(seg["start"]), int(seg["end"]))
+    return (task.name,)
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def set_postfix_str(self, text: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, show: bool):
+    if not show:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", dynamic_ncols=True)

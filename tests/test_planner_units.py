@@ -1,0 +1,164 @@
+"""Planner pieces without the solver: human discs, ranking ties, re-solve from elapsed time, intention."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lgpjax.errors import ConfigError
+from lgpjax.geometry.forecast import CarryInterval, HumanForecast
+from lgpjax.lgp import DYNAMIC, PlannerConfig, make_task
+from lgpjax.lgp.human_obstacles import HumanObstacles, human_at_onsets, human_obstacles
+from lgpjax.lgp.planner import rank_order, remaining_phases, remaining_problem
+from lgpjax.lgp.skeleton_nlp import skeleton_phases
+from lgpjax.lgp.state import planning_state
+from lgpjax.nlp.problem import NLPSolution
+from lgpjax.paths import configs_dir
+from lgpjax.scene import reference_scene
+from lgpjax.symbolic import load_domain
+
+SCENE = reference_scene()
+DOMAIN = load_domain(configs_dir() / "domains" / "set_table.pddl")
+FETCH = (("move", "big_shelf"), ("pick", "cup_red", "big_shelf"), ("move", "table"), ("place", "cup_red", "table"))
+
+
+def walk(n: int = 60) -> HumanForecast:
+    """A human walking from the small shelf across the table area to the big shelf and back out."""
+    xs = np.concatenate([np.linspace(2.2, -2.2, n // 2), np.linspace(-2.2, -0.5, n - n // 2)])
+    return HumanForecast(np.stack([xs, np.full(n, 0.35)], axis=1))
+
+
+def test_human_at_onsets_match_a_direct_loop():
+    f = walk()
+    inside_before = False
+    expected = []
+    for k, p in enumerate(f.positions):
+        inside = any(np.hypot(*(p - np.asarray(loc.center))) <= loc.area_radius for loc in SCENE.locations)
+        if inside and not inside_before:
+            expected.append(k)
+        inside_before = inside
+    assert list(human_at_onsets(f, SCENE)) == expected
+    assert len(expected) >= 4  # small shelf, table, big shelf, table again on the way back
+    discs = human_obstacles(f, SCENE, HumanObstacles("placements"), 100)
+    assert [d.name for d in discs] == [f"human@{k}" for k in expected]
+    for d, k in zip(discs, expected):
+        assert d.center == pytest.approx(tuple(f.positions[k])) and d.window is None and d.radius == 0.2
+
+
+def test_current_moving_and_sampled_discs():
+    f = walk(40)
+    (current,) = human_obstacles(f, SCENE, HumanObstacles("current"), 100)
+    assert current.center == pytest.approx(tuple(f.positions[0]))
+    (moving,) = human_obstacles(f, SCENE, HumanObstacles("moving"), 100)
+    assert moving.centers.shape == (101, 2) and moving.window == (0, 39)  # gone after the forecast's last step
+    np.testing.assert_allclose(moving.centers[:40], f.positions)
+    (short,) = human_obstacles(f, SCENE, HumanObstacles("moving"), 25)
+    assert short.window is None and short.centers.shape == (26, 2)
+    sampled = human_obstacles(f, SCENE, HumanObstacles("sampled", stride=10, half_window=4), 30)
+    assert [d.window for d in sampled] == [(0, 4), (6, 14), (16, 24), (26, 30)]
+    assert human_obstacles(HumanForecast(np.zeros((0, 2))), SCENE, HumanObstacles("current"), 10) == ()
+    assert human_obstacles(f, SCENE, HumanObstacles("none"), 10) == ()
+    with pytest.raises(ConfigError, match="kind"):
+        HumanObstacles("everywhere")
+
+
+def test_rank_order_breaks_ties_by_lexicographic_position():
+    costs = [1.0, 1.0 + 1e-12, 0.5, 2.0, 0.5]
+    lex = [3, 1, 4, 0, 2]
+    # the two 0.5 (lex 4, 2) first, lex 2 before lex 4; then the near-tie at 1.0 (lex 3, 1) by lex; then 2.0
+    assert rank_order(costs, lex, 1e-9) == [4, 2, 1, 0, 3]
+    assert rank_order(costs, lex, 0.0) == [4, 2, 0, 1, 3]  # no tolerance: 1.0 < 1.0 + 1e-12
+    assert rank_order([np.nan, 1.0], [0, 1], 1e-9) == [1, 0]  # a failed cost ranks last
+
+
+def test_remaining_problem_from_the_elapsed_time_and_its_warm_start():
+    task = make_task("t", DOMAIN, SCENE, {"cup_red": (-2.2, 0.45, 0.9)},
+                     {("on", "cup_red", "big_shelf"), ("agent-free",)}, {("on", "cup_red", "table")},
+                     HumanForecast(np.tile([3.0, -3.0], (100, 1))))
+    config = PlannerConfig()
+    phases = skeleton_phases(FETCH, config.durations)
+    assert [(p.start, p.end) for p in phases] == [(0, 30), (30, 35), (35, 65), (65, 70)]
+    assert remaining_phases(phases, 12) == (0, 12) and remaining_phases(phases, 32) == (1, 2)
+    assert remaining_phases(phases, 70) == (4, 0)
+    traj = np.stack([np.linspace(0, 7, 71), np.zeros(71)], axis=1)  # a previous solution from step 0
+    previous = NLPSolution("p", "solved", True, 1.0, 0.0, traj, 10, 0.1)
+    x0 = np.array([-1.0, 0.0])
+    # mid-move: 12 steps done; the move now ends at step 18, its pick holds to 23
+    p, first = remaining_problem(task, FETCH, 12, x0, x0, task.human, DYNAMIC, config, previous, 12, "r")
+    assert first == 0 and p.T == 58
+    assert [(w.t, w.last) for w in p.waypoints] == [(18, 23), (53, 58)]
+    np.testing.assert_allclose(p.init, traj[13:71])  # init'[s - 1] = x_{s + tau}
+    assert p.x0 == (-1.0, 0.0)
+    assert [o.name for o in p.obstacles][-1] == "human@0" and len(p.obstacles) == len(SCENE.static_obstacles()) + 1
+    # mid-pick: 2 of its 5 steps done; the hold continues from step 1 to 3, then move and place
+    p, first = remaining_problem(task, FETCH, 32, x0, x0, task.human, DYNAMIC, config, previous, 32, "r")
+    assert first == 1 and p.T == 38
+    assert [(w.t, w.last) for w in p.waypoints] == [(1, 3), (33, 38)]
+    np.testing.assert_allclose(p.init, traj[33:71])
+
+
+def test_planning_state_counts_objects_the_human_carries_in_the_window_as_done():
+    human = HumanForecast(np.tile([3.0, -3.0], (50, 1)), carries=(CarryInterval("jug", 30, 40),))
+    init = {("on", "cup_red", "big_shelf"), ("on", "jug", "small_shelf"), ("agent-free",), ("agent-avoid-human",)}
+    goal = {("on", "cup_red", "table"), ("on", "jug", "table"), ("agent-at", "table")}
+    task = make_task("t", DOMAIN, SCENE, {"cup_red": (-2.2, 0.45, 0.9), "jug": (2.2, 0.6, 0.9)}, init, goal, human)
+    xyz = {"cup_red": np.array([-2.2, 0.45, 0.9]), "jug": np.array([2.2, 0.6, 0.9])}
+    robot = np.array([0.0, -1.5])
+    whole = planning_state(task, robot, xyz, None, human, None)
+    assert ("on", "jug", "table") in whole and ("on", "jug", "small_shelf") not in whole
+    assert ("on", "cup_red", "big_shelf") in whole and ("agent-free",) in whole
+    short = planning_state(task, robot, xyz, None, human, 20)  # the carry starts at step 30: outside
+    assert ("on", "jug", "small_shelf") in short and ("on", "jug", "table") not in short
+    carried = planning_state(task, robot, xyz, "jug", human, None)  # the robot holds it: not replaced
+    assert ("agent-carry", "jug") in carried and not any(f[0] == "on" and f[1] == "jug" for f in carried)
+    now = planning_state(task, robot, xyz, None, human.shifted(35), 1)  # carried right now
+    assert ("human-carry", "jug") in now and ("on", "jug", "table") in now
+
+
+def _rank_round_run(width_candidates: int = 2):
+    """A search with two skeletons (two objects), ranked, ready for rank rounds (no solver)."""
+    from lgpjax.lgp import SINGLE, SegmentRun
+
+    init = {("on", "cup_red", "big_shelf"), ("on", "jug", "small_shelf"), ("agent-free",), ("agent-avoid-human",)}
+    goal = {("on", "cup_red", "table"), ("on", "jug", "table"), ("agent-at", "table")}
+    task = make_task("two", DOMAIN, SCENE, {"cup_red": (-2.2, 0.45, 0.9), "jug": (2.2, 0.6, 0.9)}, init, goal,
+                     HumanForecast(np.tile([3.0, -3.0], (10, 1))))
+    run = SegmentRun(task, SINGLE, PlannerConfig())
+    assert run.check() == "search"
+    run.search()
+    candidates = run.build_candidates()
+    assert len(candidates) == 2
+    run.set_ranking(np.array([2.0, 1.0]), 0.0)  # the second skeleton ranks first
+    return run, candidates
+
+
+def _solution(feasible: bool, T: int = 140) -> NLPSolution:
+    return NLPSolution("s", "solved" if feasible else "max_iter", feasible, 1.0, 0.0 if feasible else 0.004,
+                       np.zeros((T + 1, 2)), 1, 0.1)
+
+
+def test_rank_rounds_retry_a_failed_candidate_with_multi_start_before_taking_a_later_one():
+    # width 2: the first-ranked fails, the second is feasible: the second is held, the first retried
+    run, cands = _rank_round_run()
+    requests = run.next_requests(2)
+    assert [(r[0] is cands[1], r[1]) for r in requests] == [(True, 1), (False, 1)]
+    run.accept_round(requests, [_solution(False), _solution(True)])
+    assert run.searching and run.plan is None
+    retry = run.next_requests(2)
+    assert [(r[0] is cands[1], r[1]) for r in retry] == [(True, 4)]  # the first-ranked again, four starts
+    run.accept_round(retry, [_solution(True)])
+    assert not run.searching and run.plan.skeleton == cands[1].skeleton  # rank order wins
+    # the same, but the retry fails too: the held second candidate is taken
+    run, cands = _rank_round_run()
+    run.accept_round(run.next_requests(2), [_solution(False), _solution(True)])
+    run.accept_round(run.next_requests(2), [_solution(False)])
+    assert run.plan.skeleton == cands[0].skeleton and run.nlp_events[-1]["nlps_solved"] == 3
+    # width 1, everything fails: first, its retry, second, its retry, then no plan
+    run, cands = _rank_round_run()
+    seen = []
+    while run.searching:
+        requests = run.next_requests(1)
+        seen.append([(c.index, k) for c, k in requests])
+        run.accept_round(requests, [_solution(False)] * len(requests))
+    assert seen == [[(1, 1)], [(1, 4)], [(0, 1)], [(0, 4)]]
+    assert run.finished and run.failure_reason.startswith("no feasible skeleton among the 2 ranked")
