@@ -369,11 +369,17 @@ def run_gpu(args) -> dict:
         dtype, block, solver_name, *mode = config.split(":")
         compact = mode == ["compact"]
         options = SolverOptions(dtype=dtype, block_size=int(block), linear_solver=solver_name)
-        with jax.enable_x64(dtype == "float64"):
-            batch = jax.block_until_ready(to_device(host_batch, dtype))
-            call = (lambda: solve(batch, options)) if compact else (lambda: solve_device(batch, options))
-            out, first, times = _timed(lambda: jax.block_until_ready(call()), args.repeats)
-            out = jax.device_get(out)
+        try:
+            with jax.enable_x64(dtype == "float64"):
+                batch = jax.block_until_ready(to_device(host_batch, dtype))
+                call = (lambda: solve(batch, options)) if compact else (lambda: solve_device(batch, options))
+                out, first, times = _timed(lambda: jax.block_until_ready(call()), args.repeats)
+                out = jax.device_get(out)
+        except Exception as exc:  # one configuration failing (e.g. a kernel the backend rejects) is a result too
+            message = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"[:500]
+            print(f"  {config:>22}: FAILED {message}")
+            rows.append({"config": config, "error": message})
+            continue
         median = _median(times)
         statuses = {name: int(np.sum(out.status == i)) for i, name in enumerate(STATUS_NAMES)}
         agree = None

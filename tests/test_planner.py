@@ -13,7 +13,15 @@ import pytest
 
 from lgpjax.geometry.forecast import CarryInterval, HumanForecast
 from lgpjax.lgp import (
-    DYNAMIC, SINGLE, ExecutorConfig, ModeConfig, NLPSettings, PlannerConfig, make_task, plan, run_lockstep,
+    DYNAMIC,
+    SINGLE,
+    ExecutorConfig,
+    ModeConfig,
+    NLPSettings,
+    PlannerConfig,
+    make_task,
+    plan,
+    run_lockstep,
     run_segment,
 )
 from lgpjax.lgp.executor import World, execute_step
@@ -152,21 +160,14 @@ def test_batched_equals_one_by_one(runs):
             assert record["path_length"] == pytest.approx(alone["path_length"], rel=1e-3)
 
 
-def test_moving_discs_are_refused_clearly_or_planned_against():
-    from lgpjax.lgp.nlp_calls import solver_supports_time_features
-    from lgpjax.errors import ConfigError
-
+def test_moving_discs_are_planned_against():
     mode = ModeConfig("dynamic_moving", True, "nearest", HumanObstacles("moving"))
     blocker = np.asarray(SHELF.center) + 0.83 * TOWARDS_START
     task = fetch_task("moving", blocker, steps=20)
-    if not solver_supports_time_features():
-        with pytest.raises(ConfigError, match="time-windowed or moving"):
-            plan(task, mode, PLANNER)
-    else:
-        result = plan(task, mode, PLANNER)
-        assert result.failure_reason is None and result.trajectory.shape == (71, 2)
-        # the human stands still for 20 steps and is gone after: the robot may use the nearest point later
-        assert np.min(np.linalg.norm(result.trajectory[1:20] - blocker, axis=1)) >= 0.3 - 2e-3
+    result = plan(task, mode, PLANNER)
+    assert result.failure_reason is None and result.trajectory.shape == (71, 2)
+    # the human stands still for 20 steps and is gone after: the robot may use the nearest point later
+    assert np.min(np.linalg.norm(result.trajectory[1:20] - blocker, axis=1)) >= 0.3 - 2e-3
 
 
 def test_executor_attaches_on_pick_detaches_on_place_and_refuses_impossible_actions():

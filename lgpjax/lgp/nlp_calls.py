@@ -2,20 +2,23 @@
 
 Every trajectory NLP the planner ranks or solves goes through :func:`rank_batch` or
 :func:`solve_batch`, so the padded shapes of a whole run (one :class:`lgpjax.nlp.Bucket`
-from :func:`run_bucket`) and any later sharding of the batch axis over devices live
-here and nowhere else.
+from :func:`run_bucket`) and the sharding of the batch axis over devices
+(``NLPSettings.devices``) live here and nowhere else.
 
 Shapes: the solver pads every problem of a call to one bucket (horizon, waypoint and
 disc counts) and the batch to a power of two; each distinct padded shape compiles once.
-When the solver takes a ``bucket=`` argument the run's bucket is passed, so a whole run
-compiles one shape per batch size; ranking lists are padded here to a power of two
-(copies of the first problem, costs dropped) so that ranking compiles few batch sizes.
+With ``fixed_bucket`` the run's bucket is passed, so a whole run compiles one shape per
+batch size (a power of two, times the device count when sharded).
+
+Sharding: with ``devices = K`` every ranking and solving batch is split along its problem
+axis over a one-axis mesh of the first K devices (:mod:`lgpjax.nlp.sharding`); the
+candidates of all segments of a lockstep trigger are one batch, so segments and candidates
+spread over the devices together. Results equal the unsharded ones up to rounding.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import inspect
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -23,7 +26,7 @@ from typing import Literal
 import numpy as np
 
 from lgpjax.errors import ConfigError
-from lgpjax.nlp.problem import NLPProblem, NLPSolution, Waypoint
+from lgpjax.nlp.problem import NLPProblem, NLPSolution
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,9 @@ class NLPSettings:
         From one start the solver ends a few crowded candidates just above ``tol``
         (violations of 1-4 mm where IPOPT converges); 4 starts recover them.
       reopt_starts: initialisations per re-solve of a running skeleton (warm-started).
+      devices: split every batch over the first this many devices of ``jax.devices()``
+        (the GPUs of the host; CPU devices with
+        ``XLA_FLAGS=--xla_force_host_platform_device_count=K``); None: one device, no mesh.
     """
 
     tol: float = 1e-3
@@ -53,6 +59,7 @@ class NLPSettings:
     search_starts: int = 1
     retry_starts: int = 4
     reopt_starts: int = 1
+    devices: int | None = None
 
     def __post_init__(self) -> None:
         if not self.tol > 0:
@@ -65,45 +72,25 @@ class NLPSettings:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError(f"nlp.{name} must be an integer >= 1, got {value!r}")
+        if self.devices is not None and (not isinstance(self.devices, int) or isinstance(self.devices, bool)
+                                         or self.devices < 1):
+            raise ConfigError(f"nlp.devices must be an integer >= 1 or null, got {self.devices!r}")
 
 
-def _takes(function, name: str) -> bool:
-    try:
-        return name in inspect.signature(function).parameters
-    except (TypeError, ValueError):  # pragma: no cover - builtins
-        return False
+@functools.cache
+def _mesh(devices: int):
+    from lgpjax.nlp.sharding import batch_mesh
+
+    return batch_mesh(devices)
 
 
-def solver_supports_time_features() -> bool:
-    """True when the solver honours time-windowed / moving discs and waypoint holds (it takes ``bucket=``)."""
-    from lgpjax.nlp import solve_problems
+def device_mesh(settings: NLPSettings):
+    """The batch mesh of ``settings.devices`` (built once per count), or None for one device.
 
-    return _takes(solve_problems, "bucket")
-
-
-def _for_solver(problems: Sequence[NLPProblem]) -> list[NLPProblem]:
-    """``problems`` in a form the installed solver honours exactly.
-
-    A solver without time features (no ``bucket=`` argument) constrains a waypoint at its
-    step ``t`` only: a hold ``t .. t_end`` is given to it as one waypoint per step (the same
-    equalities). Time-windowed and moving discs cannot be expressed for it: an error.
+    Raises:
+      ConfigError: more devices asked for than the process sees.
     """
-    problems = list(problems)
-    if solver_supports_time_features():
-        return problems
-    out = []
-    for p in problems:
-        for i, ob in enumerate(p.obstacles):
-            if getattr(ob, "window", None) is not None or getattr(ob, "centers", None) is not None:
-                raise ConfigError(
-                    f"problem {p.id!r}: obstacles[{i}] is time-windowed or moving, which this NLP solver "
-                    "does not support yet; use human_obstacles.kind placements, current or none"
-                )
-        if any(w.last != w.t for w in p.waypoints):
-            steps = tuple(Waypoint(s, w.center, w.radius) for w in p.waypoints for s in range(w.t, w.last + 1))
-            p = dataclasses.replace(p, waypoints=steps)
-        out.append(p)
-    return out
+    return None if settings.devices is None else _mesh(settings.devices)
 
 
 def run_bucket(problems: Sequence[NLPProblem]):
@@ -114,58 +101,26 @@ def run_bucket(problems: Sequence[NLPProblem]):
 
 
 def fits(bucket, problems: Sequence[NLPProblem]) -> bool:
-    """True when ``bucket`` holds every problem of ``problems``."""
-    from lgpjax.nlp import bucket_for
-
-    merged = bucket_for(list(problems))
-    return all(getattr(merged, f) <= getattr(bucket, f) for f in _int_fields(bucket))
+    """True when ``bucket`` (a :class:`lgpjax.nlp.Bucket`) holds every problem of ``problems``."""
+    return all(need <= have for need, have in zip(run_bucket(problems), bucket))
 
 
 def merge_buckets(bucket, problems: Sequence[NLPProblem]):
     """The smallest bucket at least as large as ``bucket`` in every size that holds ``problems``."""
-    from lgpjax.nlp import bucket_for
-
-    grown = bucket_for(list(problems))
-    sizes = {f: max(getattr(bucket, f), getattr(grown, f)) for f in _int_fields(bucket)}
-    if hasattr(bucket, "_replace"):
-        return bucket._replace(**sizes)
-    import dataclasses
-
-    return dataclasses.replace(bucket, **sizes)
-
-
-def _int_fields(bucket) -> list[str]:
-    if hasattr(bucket, "_fields"):
-        names = list(bucket._fields)
-    else:
-        import dataclasses
-
-        names = [f.name for f in dataclasses.fields(bucket)]
-    return [n for n in names if isinstance(getattr(bucket, n), (int, np.integer)) and not isinstance(getattr(bucket, n), bool)]
+    return type(bucket)(*(max(have, need) for have, need in zip(bucket, run_bucket(problems))))
 
 
 def solver_options(settings: NLPSettings, starts: int = 1):
-    """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations.
-
-    Raises:
-      ConfigError: ``starts > 1`` and the solver has no multi-start.
-    """
+    """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations."""
     from lgpjax.nlp import SolverOptions
 
-    fields = {f.name for f in dataclasses.fields(SolverOptions)}
-    kwargs = {"tol": settings.tol, "dtype": settings.dtype}
-    if starts != 1:
-        if "starts" not in fields:
-            raise ConfigError(f"nlp: {starts} starts requested, but this NLP solver has no multi-start")
-        kwargs["starts"] = starts
-    return SolverOptions(**kwargs)
+    return SolverOptions(tol=settings.tol, dtype=settings.dtype, starts=starts)
 
 
 def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=None, *,
                 starts: int = 1) -> list[NLPSolution]:
-    """Solve ``problems`` in one batched solver call; solutions in input order.
+    """Solve ``problems`` in one batched solver call (sharded with ``settings.devices``); input order.
 
-    This is the one place the planner solves NLPs (shard the batch axis here).
     ``starts``: initialisations per problem (multi-start).
     """
     from lgpjax.nlp import solve_problems
@@ -173,13 +128,9 @@ def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=No
     problems = list(problems)
     if not problems:
         return []
-    problems = _for_solver(problems)
-    kwargs = {}
-    if bucket is not None and settings.fixed_bucket and _takes(solve_problems, "bucket"):
-        kwargs["bucket"] = bucket
-    if settings.batch_size is not None and _takes(solve_problems, "batch_size"):
-        kwargs["batch_size"] = settings.batch_size
-    return solve_problems(problems, solver_options(settings, starts), **kwargs)
+    return solve_problems(problems, solver_options(settings, starts),
+                          bucket=bucket if settings.fixed_bucket else None,
+                          batch_size=settings.batch_size, mesh=device_mesh(settings))
 
 
 def rank_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=None) -> np.ndarray:
@@ -189,17 +140,5 @@ def rank_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=Non
     problems = list(problems)
     if not problems:
         return np.zeros((0,), np.float64)
-    problems = _for_solver(problems)
-    kwargs = {}
-    if bucket is not None and settings.fixed_bucket and _takes(ranking_costs, "bucket"):
-        kwargs["bucket"] = bucket
-    if _takes(ranking_costs, "dtype"):
-        kwargs["dtype"] = settings.dtype
-    n = len(problems)
-    if _takes(ranking_costs, "batch_size") and settings.batch_size is not None:
-        kwargs["batch_size"] = settings.batch_size
-        padded = problems
-    else:
-        size = 1 << max(0, (n - 1).bit_length())
-        padded = problems + [problems[0]] * (size - n)
-    return np.asarray(ranking_costs(padded, **kwargs), dtype=np.float64)[:n]
+    return ranking_costs(problems, settings.dtype, bucket=bucket if settings.fixed_bucket else None,
+                         batch_size=settings.batch_size, mesh=device_mesh(settings))

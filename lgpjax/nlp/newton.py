@@ -150,26 +150,28 @@ def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, st
 
 
 def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic) -> _Search:
-    """Backtracking by halves from the full step (module docstring), for every running problem of the batch."""
+    """Backtracking by halves from the full step (module docstring), for every running problem of the batch.
+
+    One ``while_loop`` evaluates the candidates (the full step first, then halves for the
+    problems that still fail), so the candidate evaluation is compiled once.
+    """
     running = ~st.done & ~st.inner_done
 
     def test(merit, alpha):
         return jnp.isfinite(merit) & (merit <= st.merit + ARMIJO * alpha * slope) & (slope < 0)
 
-    one = jnp.ones_like(st.merit)
-    x, geom, merit = _candidate(st, batch, dx, one, static)
-    init = _Search(jnp.ones((), jnp.int32), one, test(merit, one), x, geom, merit)
-
     def cond(c):
-        return (c.k < static.line_search_steps) & jnp.any(running & ~c.found)
+        return (c.k == 0) | ((c.k < static.line_search_steps) & jnp.any(running & ~c.found))
 
     def body(c):
-        alpha = jnp.where(c.found, c.alpha, 0.5 * c.alpha)
+        alpha = jnp.where(c.found | (c.k == 0), c.alpha, 0.5 * c.alpha)
         x, geom, merit = _candidate(st, batch, dx, alpha, static)
         new = _Search(c.k + 1, alpha, test(merit, alpha), x, geom, merit)
         keep = lambda old, nw: jnp.where(c.found.reshape(c.found.shape + (1,) * (old.ndim - 1)), old, nw)  # noqa: E731
         return jax.tree.map(keep, c, new)._replace(k=c.k + 1)
 
+    none = jnp.zeros_like(running)
+    init = _Search(jnp.zeros((), jnp.int32), jnp.ones_like(st.merit), none, st.x, st.geom, st.merit)
     return jax.lax.while_loop(cond, body, init)
 
 

@@ -95,7 +95,8 @@ class SolverOptions:
       mu_init_eq: initial penalty of every equality (None: ``mu_init``). The equalities start
         stiffer: the initial paths meet them already, and a stiff start saves outer iterations.
       mu_increase: factor applied to a constraint's penalty when its violation stalls.
-      mu_max: penalty cap (None: 1e8 for float64, 1e6 for float32); reaching it on a
+      mu_max: penalty cap (None: 1e8; float32 needs the same cap, with 1e6 it gives up on
+        feasible problems); reaching it on a
         violated constraint is the infeasibility verdict.
       damping_init: initial Levenberg-Marquardt damping (relative to ``diag(H)``).
       inner_rtol: an inner loop stops when a step lowers the merit, or predicts to lower it,
@@ -195,7 +196,7 @@ class SolverOptions:
         """``mu_max`` or its dtype default."""
         if self.mu_max is not None:
             return float(self.mu_max)
-        return 1e8 if self.dtype == "float64" else 1e6
+        return 1e8
 
 
     def params(self) -> SolverParams:

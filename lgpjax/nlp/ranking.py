@@ -20,12 +20,12 @@ from lgpjax.nlp.batch import (
     Bucket,
     ProblemBatch,
     build_batch,
-    pow2_at_least,
     take,
     to_device,
 )
 from lgpjax.nlp.compile_cache import enable_compile_cache
 from lgpjax.nlp.problem import NLPProblem
+from lgpjax.nlp.sharding import padded_width, shard
 
 
 @partial(jax.jit)
@@ -35,23 +35,30 @@ def ranking_cost(batch: ProblemBatch) -> jax.Array:
 
 
 def ranking_costs(problems: Sequence[NLPProblem], dtype: str = "float64", *, bucket: Bucket | None = None,
-                  batch_size: int | None = None) -> np.ndarray:
+                  batch_size: int | None = None, mesh=None) -> np.ndarray:
     """``[N]`` float64: ``f`` on the initial path of every problem (one batched call).
 
     Args:
       problems: the NLPs.
       dtype: ``"float64"`` (default; enabled in a scope with ``jax.enable_x64``) or ``"float32"``.
       bucket, batch_size: fixed padded sizes (default: the smallest bucket, the next power of
-        two of the count), as for :func:`lgpjax.nlp.solver.solve_problems`.
+        two of the count, times the device count with a mesh), as for
+        :func:`lgpjax.nlp.solver.solve_problems`.
+      mesh: optional device mesh to split the batch over (:mod:`lgpjax.nlp.sharding`).
     """
     problems = list(problems)
     if not problems:
         return np.zeros((0,), np.float64)
     enable_compile_cache()
     n = len(problems)
-    width = pow2_at_least(n) if batch_size is None else int(batch_size)
+    width = padded_width(n, mesh) if batch_size is None else int(batch_size)
     if width < n:
         raise ConfigError(f"batch_size={batch_size} cannot hold {n} problems")
+    if mesh is not None and width % mesh.devices.size:
+        raise ConfigError(f"batch_size={batch_size} is not a multiple of the {mesh.devices.size} devices")
     batch = take(build_batch(problems, bucket), np.concatenate([np.arange(n), np.zeros(width - n, int)]))
     with jax.enable_x64(dtype == "float64"):
-        return np.asarray(ranking_cost(to_device(batch, dtype)), dtype=np.float64)[:n]
+        device_batch = to_device(batch, dtype)
+        if mesh is not None:
+            device_batch = shard(device_batch, mesh)
+        return np.asarray(ranking_cost(device_batch), dtype=np.float64)[:n]

@@ -19,7 +19,7 @@ Entry points:
 Precision: float64 by default, enabled in a scope (``jax.enable_x64``) inside these calls
 only: penalties up to 1e8 on 1e-3 m violations next to 1e3-weighted exponentials need it
 for 1e-3 m feasibility and 1 % cost agreement with IPOPT. ``dtype="float32"`` is for GPUs
-(penalty cap 1e6, inner tolerance 1e-6; it resolves violations only to about 1e-4 m).
+(the same penalty cap; it resolves violations to about 1e-4 m, within the 1e-3 m tolerance).
 """
 
 from __future__ import annotations

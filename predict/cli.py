@@ -1,0 +1,173 @@
+"""``lgpjax predict train|eval|rollout``: the human-motion predictor from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, default=None,
+                        help="YAML settings (predict.config.PredictConfig, e.g. configs/predict/default.yaml); "
+                             "default: the built-in defaults (= configs/predict/default.yaml)")
+    parser.add_argument("--data-dir", default=None,
+                        help="MoGaze-format directory (default: the config's, $LGPJAX_DATA_DIR or the synthetic dataset)")
+    parser.add_argument("--workdir", default=None,
+                        help="checkpoints and reports (default: the config's, else <cache>/predict/<name>)")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``predict train|eval|rollout``."""
+    parser = subparsers.add_parser(
+        "predict", help="human-motion prediction: MaxEnt IRL task policy and goal-conditioned motion GRUs",
+        description="Train and evaluate the human-motion predictor (task policy by MaxEnt IRL, goal-conditioned "
+                    "GRU encoder-decoders for hand and pelvis goals) and predict whole tasks.",
+    )
+    sub = parser.add_subparsers(dest="predict_command", metavar="SUBCOMMAND")
+
+    train = sub.add_parser("train", help="train the policy and the four networks (resumes checkpoints)",
+                           description="Read the dataset once; evaluate the MaxEnt IRL policy leave-one-participant-out "
+                                       "and fit it on all demonstrations; train the hand-goal, pelvis-goal and the two "
+                                       "unconditioned networks (progress bars, seeded, checkpoints resumed).")
+    _common(train)
+    train.add_argument("--restart", action="store_true", help="ignore existing checkpoints and train from scratch")
+    train.add_argument("--steps", type=int, default=None, help="override train.steps")
+    train.add_argument("--seed", type=int, default=None, help="override train.seed")
+    train.add_argument("--network", action="append", default=None,
+                       help="train only this network (repeatable): hand_goal, hand_nogoal, pelvis_goal, pelvis_nogoal")
+    train.add_argument("--no-progress", action="store_true", help="no progress bars")
+    train.set_defaults(func=_train)
+
+    ev = sub.add_parser("eval", help="joint-angle and base-position errors beside the paper's numbers",
+                        description="Errors of the goal-conditioned, unconditioned and zero-velocity predictions on "
+                                    "the held-out participants' windows, at 0.1 / 0.5 / 1 s and averaged, beside the "
+                                    "paper's 7.99 vs 10.14 (joint angle) and 3.84 vs 12.56 (base position).")
+    _common(ev)
+    ev.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ev.set_defaults(func=_eval)
+
+    ro = sub.add_parser("rollout", help="predict a whole task segment (forecast JSON and a plot)",
+                        description="Long-term prediction of one selected segment: policy plan, goals, chained "
+                                    "network predictions; writes the forecasts (one per seed) as JSON and a PNG of "
+                                    "predicted against recorded pelvis paths.")
+    _common(ro)
+    ro.add_argument("--recording", required=True, help="recording name (p1_1)")
+    ro.add_argument("--segment", type=int, required=True,
+                    help="index of the recording's selected segment (as listed by `lgpjax data segments`)")
+    ro.add_argument("--out", type=Path, required=True, help="JSON output file")
+    ro.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    ro.add_argument("--runs", type=int, default=1, help="stochastic runs with seeds seed .. seed + runs - 1")
+    ro.add_argument("--plot", type=Path, default=None, help="PNG of the pelvis paths (default: OUT with .png)")
+    ro.set_defaults(func=_rollout)
+    parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
+
+
+def enable_compilation_cache() -> None:
+    """Keep JAX's compiled programs in ``<cache>/jax_compilation_cache`` (``LGPJAX_CACHE`` decides <cache>).
+
+    The train step differentiates through MuJoCo MJX, whose compilation takes about a minute on two
+    CPU cores; with the persistent cache a second ``predict`` command reuses it.
+    """
+    import jax
+
+    from lgpjax.paths import cache_dir
+
+    jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "jax_compilation_cache"))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
+
+
+def _config(args):
+    from lgpjax.errors import ConfigError
+    from predict.config import load_predict_config
+
+    config = load_predict_config(args.config)
+    changes = {}
+    if args.data_dir is not None:
+        changes["data_dir"] = args.data_dir
+    if args.workdir is not None:
+        changes["workdir"] = args.workdir
+    train = {}
+    for flag, key in (("steps", "steps"), ("seed", "seed")):
+        value = getattr(args, flag, None)
+        if value is not None:
+            train[key] = value
+    try:
+        if train:
+            changes["train"] = dataclasses.replace(config.train, **train)
+        return dataclasses.replace(config, **changes) if changes else config
+    except ConfigError as error:
+        raise ConfigError(f"command line: {error}") from None
+
+
+def _train(args) -> int:
+    from predict.pipeline import train_all
+
+    config = _config(args)
+    enable_compilation_cache()
+    report = train_all(config, restart=args.restart, progress=not args.no_progress,
+                       networks=tuple(args.network) if args.network else None)
+    print(f"trained in {report['seconds']['total']:.1f} s; checkpoints and reports in {report['workdir']}")
+    return 0
+
+
+def _eval(args) -> int:
+    from predict.evaluate import format_report
+    from predict.pipeline import evaluate_all
+
+    config = _config(args)
+    enable_compilation_cache()
+    report = evaluate_all(config, progress=not args.no_progress, log=lambda s: None)
+    if args.json:
+        print(json.dumps(report, indent=1))
+    else:
+        print(format_report(report))
+        print(f"test recordings: {', '.join(report['test_recordings'])}; report: "
+              f"{config.resolved_workdir() / 'eval_report.json'}")
+    return 0
+
+
+def _rollout(args) -> int:
+    from lgpjax.data.cache import resolve_data_dir
+    from lgpjax.data.loader import load_dataset
+    from lgpjax.data.scene_from_data import scene_from_recording
+    from lgpjax.data.segments import find_segments
+    from lgpjax.errors import ConfigError
+    from predict.errors import PredictError
+    from predict.plot import plot_prediction
+    from predict.rollout import ModelBundle, predict_forecast
+
+    if args.runs < 1:
+        raise ConfigError(f"--runs must be >= 1, got {args.runs}")
+    config = _config(args)
+    enable_compilation_cache()
+    directory = resolve_data_dir(config.data_dir)
+    dataset = load_dataset(directory)
+    if args.recording not in dataset:
+        raise PredictError(f"{directory}: no recording {args.recording!r} (recordings: {', '.join(dataset)})")
+    recording = dataset[args.recording]
+    segments = find_segments(recording)
+    if not 0 <= args.segment < len(segments):
+        raise PredictError(f"{directory}: recording {args.recording} has {len(segments)} selected segments, "
+                           f"--segment {args.segment} is out of range")
+    segment = segments[args.segment]
+    bundle = ModelBundle.load(config)
+    scene = scene_from_recording(recording, segment.start)
+    runs = []
+    details = []
+    for seed in range(args.seed, args.seed + args.runs):
+        forecast, detail = predict_forecast(bundle, recording, segment, seed, scene=scene)
+        runs.append({"forecast": forecast.to_json(), "prediction": detail.to_json()})
+        details.append(detail)
+        print(f"seed {seed}: {forecast.n_steps} steps ({forecast.n_steps * forecast.dt:.1f} s, recorded "
+              f"{segment.duration_s:.1f} s); plan {len(detail.actions)} actions "
+              f"{'solves' if detail.solved else 'does not solve'} the task; carries "
+              + ", ".join(f"{c.obj} {c.start}-{c.end}" for c in forecast.carries))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"segment": segment.to_json(), "runs": runs}, indent=1) + "\n", encoding="utf-8")
+    plot = args.plot if args.plot is not None else args.out.with_suffix(".png")
+    plot_prediction(recording, segment, scene, details, plot)
+    print(f"forecasts: {args.out}; plot: {plot}")
+    return 0

@@ -1,0 +1,147 @@
+"""``lgpjax predict train`` / ``eval`` as library calls: data pass, policy, networks, reports.
+
+:func:`train_all` reads the dataset once (each recording loaded once, not kept), collecting the
+motion windows and the policy demonstrations; runs the leave-one-participant-out evaluation of the
+policy, fits the final policy on all demonstrations (``policy.json``), and trains the four networks
+(``<name>.ckpt``), writing ``train_report.json``. :func:`evaluate_all` cuts the test windows (held-out
+participants) and compares goal-conditioned, unconditioned and zero-velocity predictions
+(``eval_report.json``, :func:`predict.evaluate.format_report`).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from lgpjax.data.cache import resolve_data_dir
+from lgpjax.data.loader import load_dataset
+from lgpjax.data.segments import find_segments
+from predict.config import PredictConfig
+from predict.data import WindowCollector
+from predict.errors import PredictError
+from predict.evaluate import evaluate_windows
+from predict.fk import GoalFK
+from predict.policy import (
+    Demonstration,
+    evaluate_rollouts,
+    fit_policy,
+    leave_one_participant_out,
+    recording_demonstrations,
+    segment_demonstration,
+)
+from predict.train import NETWORKS, MotionTrainer, load_network, write_json
+
+
+def _hardware() -> dict:
+    import os
+
+    import jax
+
+    return {"machine": platform.machine(), "cpus": os.cpu_count(), "jax_backend": jax.default_backend(),
+            "devices": [str(d) for d in jax.devices()]}
+
+
+def train_all(config: PredictConfig, *, restart: bool = False, progress: bool = True,
+              log: Callable[[str], None] = print, networks: tuple[str, ...] | None = None) -> dict:
+    """Train the policy and the networks of ``config``; returns (and writes) the training report."""
+    t_start = time.perf_counter()
+    workdir = config.resolved_workdir()
+    workdir.mkdir(parents=True, exist_ok=True)
+    directory = resolve_data_dir(config.data_dir, progress=progress)
+    dataset = load_dataset(directory, keep=False)
+    fk = GoalFK.create()
+    collector = WindowCollector(tuple(dataset), config.windows, fk, seed=config.train.seed, splits=("train",))
+    demos: list[Demonstration] = []
+    selected: list[Demonstration] = []
+    names = list(dataset)
+    iterator = names
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(names, desc="reading recordings", unit="rec")
+    for name in iterator:
+        recording = dataset[name]
+        collector.add(recording)
+        demos.extend(recording_demonstrations(recording, config.policy.task))
+        selected.extend(segment_demonstration(recording, s) for s in find_segments(recording))
+    windows = collector.finish()
+    t_data = time.perf_counter() - t_start
+    log(f"data: {directory}: {len(names)} recordings, training windows "
+        + ", ".join(f"{k} {len(w)}" for k, w in windows.train.items())
+        + f" (test participants held out: {', '.join(sorted({n.split('_')[0] for n in collector.test_recs}))}); "
+        f"{len(demos)} {config.policy.task} demonstrations; {t_data:.1f} s")
+
+    t0 = time.perf_counter()
+    cv = leave_one_participant_out(demos, config.policy)
+    policy = fit_policy(demos, config.policy)
+    transfer = None
+    if selected:
+        rng = np.random.default_rng(config.policy.seed + 1)
+        counts = evaluate_rollouts(policy, selected, 10, rng, config.rollout.policy_horizon_slack)
+        transfer = {"segments": len(selected), **counts, "horizon_slack": config.rollout.policy_horizon_slack,
+                    "solved_share": counts["solved"] / counts["runs"], "exact_share": counts["exact"] / counts["runs"]}
+    write_json(workdir / "policy.json", {"policy": policy.to_json(), "cross_validation": cv,
+                                         "selected_segments": transfer, "config": config.to_json()["policy"]})
+    t_policy = time.perf_counter() - t0
+    log(f"policy ({config.policy.task}, leave one participant out, {cv['runs']} rollouts): solves "
+        f"{100 * cv['solved_share']:.1f} %, imitates exactly {100 * cv['exact_share']:.1f} % "
+        f"(paper: 80 %, 16 %); {t_policy:.1f} s")
+    if transfer:
+        log(f"policy on the {transfer['segments']} selected set-table segments (10 rollouts each, horizon 4 k + "
+            f"{transfer['horizon_slack']}): solves {100 * transfer['solved_share']:.1f} %, "
+            f"imitates exactly {100 * transfer['exact_share']:.1f} %")
+
+    trainer = MotionTrainer(config, fk, windows.body_pos)
+    wanted = [s for s in NETWORKS if networks is None or s.name in networks]
+    if networks is not None and len(wanted) != len(set(networks)):
+        raise PredictError(f"unknown networks in {list(networks)}; known: {', '.join(s.name for s in NETWORKS)}")
+    results = {}
+    for spec in wanted:
+        t_net = time.perf_counter()
+        net = trainer.fit(spec, windows.train[spec.kind], workdir, restart=restart, progress=progress, log=log)
+        results[spec.name] = {"steps": net.step, "seconds": round(time.perf_counter() - t_net, 2),
+                              "first": net.history[0] if net.history else None,
+                              "last": net.history[-1] if net.history else None}
+        last = net.history[-1] if net.history else {}
+        log(f"{spec.name}: {net.step} steps, loss {last.get('loss', float('nan')):.4g} (base {last.get('base', 0):.3g} m^2, "
+            f"rotation {last.get('rotation', 0):.3g}, goal {last.get('goal', 0):.3g} m^2); "
+            f"{results[spec.name]['seconds']:.1f} s")
+    report = {
+        "data_dir": str(directory), "workdir": str(workdir), "config": config.to_json(),
+        "windows": {k: len(w) for k, w in windows.train.items()}, "demonstrations": len(demos),
+        "policy_cross_validation": cv, "policy_selected_segments": transfer, "networks": results,
+        "seconds": {"data": round(t_data, 2), "policy": round(t_policy, 2),
+                    "total": round(time.perf_counter() - t_start, 2)},
+        "hardware": _hardware(),
+    }
+    write_json(workdir / "train_report.json", report)
+    return report
+
+
+def evaluate_all(config: PredictConfig, *, progress: bool = True, log: Callable[[str], None] = print) -> dict:
+    """Errors of every trained network and the zero-velocity baseline on the held-out participants."""
+    workdir = config.resolved_workdir()
+    trained = {spec.name: load_network(config, spec, workdir) for spec in NETWORKS}
+    directory = resolve_data_dir(config.data_dir, progress=progress)
+    dataset = load_dataset(directory, keep=False)
+    fk = GoalFK.create()
+    collector = WindowCollector(tuple(dataset), config.windows, fk, seed=config.train.seed + 1, splits=("test",))
+    for name in collector.test_recs:
+        collector.add(dataset[name])
+    windows = collector.finish()
+    trainer = MotionTrainer(config, fk, windows.body_pos)
+    report = evaluate_windows(trainer, trained, windows.test, config)
+    report["data_dir"] = str(directory)
+    report["test_recordings"] = list(collector.test_recs)
+    policy_path = workdir / "policy.json"
+    if policy_path.is_file():
+        doc = json.loads(policy_path.read_text(encoding="utf-8"))
+        report["policy_cross_validation"] = doc.get("cross_validation")
+        report["policy_selected_segments"] = doc.get("selected_segments")
+    write_json(workdir / "eval_report.json", report)
+    return report
+

@@ -1,0 +1,69 @@
+"""Top view of a long-term prediction: predicted pelvis paths against the recorded one (matplotlib, Agg)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from lgpjax.data.records import Recording
+from lgpjax.data.segments import TaskSegment
+from lgpjax.data.timelines import pelvis_xy, sample_frames
+from lgpjax.scene import Scene
+
+LOCATION_COLORS = {"table": "#8c564b", "small_shelf": "#7f7f7f", "big_shelf": "#bcbd22"}
+
+
+def _footprint(center, yaw: float, size) -> np.ndarray:
+    w, d = size
+    corners = np.array([[w, d], [-w, d], [-w, -d], [w, -d], [w, d]]) / 2
+    c, s = math.cos(yaw), math.sin(yaw)
+    return corners @ np.array([[c, s], [-s, c]]) + np.asarray(center)
+
+
+def plot_prediction(recording: Recording, segment: TaskSegment, scene: Scene, predictions: list, out: str | Path) -> Path:
+    """Write a PNG: furniture (footprints, area circles), chairs, the recorded pelvis path of the segment
+    (black) and each prediction's pelvis path (one colour per seed, a dot at every grasp / release)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
+    fig = Figure(figsize=(8, 7.5), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    for loc in scene.locations:
+        color = LOCATION_COLORS.get(loc.name, "k")
+        poly = _footprint(loc.center, loc.yaw, loc.spec.footprint)
+        ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.6)
+        ax.add_patch(Circle(loc.center, loc.area_radius, fill=False, linestyle="--", color=color))
+        ax.text(loc.center[0], loc.center[1] - loc.area_radius - 0.15, loc.name, ha="center", fontsize=9, color=color)
+    for chair in scene.chairs:
+        ax.add_patch(Circle(chair.center, chair.radius, color="#17becf", alpha=0.6))
+    actual = pelvis_xy(recording, sample_frames(segment.start, segment.end))
+    ax.plot(actual[:, 0], actual[:, 1], color="k", linewidth=2.0, label=f"recorded ({len(actual) / 10:.0f} s)")
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10"]
+    for i, p in enumerate(predictions):
+        color = cmap(i % 10)
+        ax.plot(p.positions[:, 0], p.positions[:, 1], color=color, linewidth=1.3, alpha=0.9,
+                label=f"predicted, seed {p.seed} ({len(p.positions) / 10:.0f} s{'' if p.solved else ', unsolved'})")
+        for c in p.carries:
+            ax.plot(*p.positions[c.start], "o", color=color, markersize=5)
+            ax.plot(*p.positions[c.end], "s", color=color, markersize=5)
+    ax.plot(*actual[0], marker="^", color="k", markersize=10)
+    ax.set_aspect("equal")
+    h = scene.half_extent
+    ax.set_xlim(-h, h)
+    ax.set_ylim(-h, h)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=7)
+    ax.set_title(f"{recording.name} frames {segment.start}-{segment.end} ({segment.task}): pelvis paths\n"
+                 "grasp o, release []")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format="png")
+    return out

@@ -1,0 +1,370 @@
+"""Long-term prediction of a whole task: policy -> actions -> goals -> chained network predictions.
+
+:func:`predict_forecast` is the planner's entry point::
+
+    from predict.rollout import load_default_model, predict_forecast
+    model = load_default_model()                      # trains the default config first if needed
+    forecast, details = predict_forecast(model, recording, segment, seed=0)
+
+For a task segment of a recording it
+
+1. builds the task (its objects, where they are at the segment start, where they end) and samples
+   a plan from the MaxEnt policy (``predict.policy``; stochastic by ``seed``; horizon
+   ``4 k + rollout.policy_horizon_slack`` for k objects);
+2. turns each action into goals (``predict.goals``): ``go_L`` walks to the stance in front of the
+   next hand target at L (the object to pick, or the closest free point to place on), with
+   pelvis sub-goals one second's walk ahead of the human's progress along the path, at a walking
+   speed drawn per walk; ``pick`` /
+   ``place`` is one call of the hand network with the object / placement point as goal; the
+   object of a pick is drawn among the task's objects of that kind at L;
+3. chains the networks at 10 Hz: every call sees the last ``1 + n_obs`` poses (the recorded ones
+   before the segment start, then its own predictions), canonicalised at the latest, and
+   predicts ``n_pred`` poses; a walk ends once the pelvis is within ``arrive_tolerance`` of its
+   stance, or after ``max_walk_factor`` times the schedule's duration;
+4. returns the planner's :class:`lgpjax.geometry.forecast.HumanForecast` (pelvis ``(x, y)`` per 10 Hz
+   step, step 0 = the segment start; ``human-carry`` intervals from each grasp step to its release
+   step) and a :class:`LongTermPrediction` with the full-body poses, the plan, the events and the
+   ``human-at`` timeline.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from lgpjax.data import format as fmt
+from lgpjax.data.records import Recording
+from lgpjax.data.scene_from_data import scene_from_recording
+from lgpjax.data.segments import TaskSegment
+from lgpjax.geometry.forecast import CarryInterval, HumanForecast
+from lgpjax.scene import Scene
+from predict.config import PredictConfig, load_predict_config
+from predict.errors import PredictError
+from predict.features import (
+    GO_ACTIONS,
+    PICK_ACTIONS,
+    build_mdp,
+    object_kind,
+    task_instance,
+)
+from predict.goals import (
+    arc_length_of,
+    closest_free_point,
+    path_length,
+    point_at,
+    rest_height,
+    stance,
+    surface_points,
+    walk_duration,
+    walk_time_at,
+    walked_distance,
+    walking_path,
+)
+from predict.policy import TaskPolicy
+from predict.poses import canonicalise, frame_of, pelvis_positions, uncanonicalise
+from predict.train import (
+    NETWORK_BY_NAME,
+    TrainedNetwork,
+    load_network,
+    make_model,
+    stats_arrays,
+)
+
+
+@dataclass(frozen=True)
+class PlannedEvent:
+    """One action of the predicted plan as executed: the steps it spans, its object and hand / pelvis goal."""
+
+    action: str
+    location: str
+    obj: str
+    first_step: int
+    last_step: int
+    goal: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class LongTermPrediction:
+    """Everything a long-term prediction produced, beyond the forecast.
+
+    Attributes:
+      recording, start, end: the segment (120 Hz frames).
+      seed: the seed of the stochastic choices.
+      poses: ``[N, 66]`` predicted full-body poses at 10 Hz (world frame); row 0 = the recorded pose
+        at the segment start.
+      positions: ``[N, 2]`` pelvis ``(x, y)`` of ``poses`` (the forecast's positions).
+      actions: the sampled symbolic plan (no-op stays removed).
+      solved: whether the plan reaches the task's goal.
+      events: the executed actions with their steps and goals.
+      carries: the ``human-carry`` intervals (steps, inclusive).
+      human_at: location -> ``bool [N]``, pelvis inside the location's area circle.
+    """
+
+    recording: str
+    start: int
+    end: int
+    seed: int
+    poses: np.ndarray
+    positions: np.ndarray
+    actions: tuple[str, ...]
+    solved: bool
+    events: tuple[PlannedEvent, ...]
+    carries: tuple[CarryInterval, ...]
+    human_at: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        def spans(mask: np.ndarray) -> list[list[int]]:
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+            return [[int(a), int(b) - 1] for a, b in zip(edges[::2], edges[1::2])]
+
+        return {
+            "recording": self.recording, "start": self.start, "end": self.end, "seed": self.seed,
+            "n_steps": len(self.poses), "actions": list(self.actions), "solved": self.solved,
+            "events": [{"action": e.action, "location": e.location, "object": e.obj, "first_step": e.first_step,
+                        "last_step": e.last_step, "goal": [round(g, 4) for g in e.goal]} for e in self.events],
+            "carries": [{"obj": c.obj, "start": c.start, "end": c.end} for c in self.carries],
+            "human_at": {loc: spans(m) for loc, m in self.human_at.items()},
+        }
+
+
+class MotionPredictor:
+    """The trained hand-goal and pelvis-goal networks behind one jitted ``apply`` (batch 1)."""
+
+    def __init__(self, config: PredictConfig, hand: TrainedNetwork, pelvis: TrainedNetwork):
+        self.config = config
+        self.networks = {"hand": hand, "pelvis": pelvis}
+        self.stats = {k: stats_arrays(n.stats) for k, n in self.networks.items()}
+        self._apply = jax.jit(make_model(config).apply)
+
+    def predict(self, kind: str, history_world: np.ndarray, goal_world: np.ndarray) -> np.ndarray:
+        """``n_pred`` world poses after ``history_world [1 + n_obs, 66]`` towards ``goal_world [3]``."""
+        n_obs = self.config.windows.observed_steps
+        origin, phi = frame_of(history_world[n_obs])
+        local = canonicalise(history_world, origin, phi, n_obs)
+        c, s = np.cos(phi), np.sin(phi)
+        d = np.asarray(goal_world, float) - np.array([origin[0], origin[1], 0.0])
+        goal = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+        net = self.networks[kind]
+        out = self._apply(net.params, jnp.asarray(local[None], jnp.float32), jnp.asarray(goal[None], jnp.float32),
+                          jnp.ones((1,), jnp.float32), self.stats[kind])
+        return uncanonicalise(np.asarray(out[0], np.float64), origin, phi, float(history_world[-1, 5]))
+
+
+@dataclass
+class ModelBundle:
+    """What :func:`predict_forecast` needs: settings, the task policy and the two goal networks."""
+
+    config: PredictConfig
+    policy: TaskPolicy
+    predictor: MotionPredictor
+
+    @staticmethod
+    def load(config: PredictConfig, workdir: Path | None = None) -> ModelBundle:
+        """From ``workdir`` (default ``config.resolved_workdir()``): ``policy.json`` and the goal networks."""
+        workdir = Path(workdir) if workdir is not None else config.resolved_workdir()
+        path = workdir / "policy.json"
+        if not path.is_file():
+            raise PredictError(f"{path}: no trained policy (run `lgpjax predict train`)")
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            policy = TaskPolicy.from_json(doc["policy"])
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
+            raise PredictError(f"{path}: unreadable policy file ({error})") from None
+        hand = load_network(config, NETWORK_BY_NAME["hand_goal"], workdir)
+        pelvis = load_network(config, NETWORK_BY_NAME["pelvis_goal"], workdir)
+        return ModelBundle(config, policy, MotionPredictor(config, hand, pelvis))
+
+
+def load_default_model(config_path: str | Path | None = None, *, train_if_missing: bool = True,
+                       progress: bool = True) -> ModelBundle:
+    """The trained model of ``config_path`` (default: the built-in default settings).
+
+    When its checkpoints are missing and ``train_if_missing``, trains it first with
+    :func:`predict.pipeline.train_all` (the default config took 8.4 minutes on a shared 2-core CPU).
+    """
+    config = load_predict_config(config_path)
+    try:
+        return ModelBundle.load(config)
+    except PredictError:
+        if not train_if_missing:
+            raise
+    from predict.pipeline import train_all
+
+    train_all(config, progress=progress)
+    return ModelBundle.load(config)
+
+
+def observed_history(recording: Recording, frame: int, n_obs: int, frame_step: int) -> np.ndarray:
+    """The recorded poses ``[1 + n_obs, 66]`` at ``frame - frame_step k`` (k = n_obs .. 0), clamped at frame 0."""
+    frames = np.clip(frame - frame_step * np.arange(n_obs, -1, -1), 0, recording.n_frames - 1)
+    return np.asarray(recording.human[frames], np.float64)
+
+
+class _Rollout:
+    """Mutable state of one long-term prediction (poses so far, objects, events)."""
+
+    def __init__(self, bundle: ModelBundle, recording: Recording, segment: TaskSegment, scene: Scene,
+                 rng: np.random.Generator):
+        cfg = bundle.config
+        self.bundle, self.recording, self.scene, self.rng = bundle, recording, scene, rng
+        self.rc = cfg.rollout
+        self.n_obs = cfg.windows.observed_steps
+        self.history = observed_history(recording, segment.start, self.n_obs, cfg.windows.frame_step)
+        self.poses = [self.history[-1]]  # step 0 = now
+        self.objects = {o: np.asarray(recording.objects[o][segment.start, :3], float) for o in fmt.MOVABLE_OBJECTS}
+        self.events: list[PlannedEvent] = []
+        self.carries: list[CarryInterval] = []
+        self.held: tuple[str, int] | None = None
+        # pelvis goal height: the recorded standing pelvis height before the segment (base z + pelvis offset)
+        self.pelvis_height = float(np.median(self.history[:, 2]) + recording.fixed_offsets.get("pelvisTransZ", 0.0))
+
+    @property
+    def step(self) -> int:
+        return len(self.poses) - 1
+
+    def pelvis(self) -> np.ndarray:
+        return pelvis_positions(np.asarray(self.poses[-1:]), self.recording.fixed_offsets)[0]
+
+    def _window(self) -> np.ndarray:
+        rows = list(self.history[:-1]) + self.poses
+        return np.asarray(rows[-(self.n_obs + 1):])
+
+    def call(self, kind: str, goal: np.ndarray) -> np.ndarray:
+        new = self.bundle.predictor.predict(kind, self._window(), goal)
+        self.poses.extend(list(new))
+        return new
+
+    def resting(self) -> np.ndarray:
+        held = {self.held[0]} if self.held else set()
+        return np.array([p for o, p in self.objects.items() if o not in held]).reshape(-1, 3)
+
+    def walk(self, location: str, target_xyz: np.ndarray) -> None:
+        """Pelvis-network calls along the path to the stance for ``target_xyz`` at ``location``."""
+        loc = self.scene.location(location)
+        here = self.pelvis()
+        goal_xy = stance(loc, target_xyz[:2], here, self.rc.reach_distance, self.scene.human_radius)
+        path = walking_path(here, goal_xy, self.scene, self.rc.clearance)
+        length = path_length(path)
+        speed = float(self.rng.uniform(*self.rc.walk_speed_range))
+        duration, _ = walk_duration(length, speed, self.rc.ramp_s)
+        first = self.step + 1
+        chunk = self.bundle.config.windows.predicted_steps / self.bundle.config.windows.rate_hz
+        calls = int(np.ceil(self.rc.max_walk_factor * max(duration, chunk) / chunk))
+        for _ in range(calls):
+            progress = arc_length_of(path, self.pelvis())
+            t = walk_time_at(progress, length, speed, self.rc.ramp_s)
+            sub = point_at(path, walked_distance(t + chunk, length, speed, self.rc.ramp_s))
+            self.call("pelvis", np.array([sub[0], sub[1], self.pelvis_height]))
+            if np.linalg.norm(self.pelvis() - goal_xy) <= self.rc.arrive_tolerance:
+                break
+        self.events.append(PlannedEvent(f"go_{location}", location, "", first, self.step,
+                                        (float(goal_xy[0]), float(goal_xy[1]), self.pelvis_height)))
+
+    def manipulate(self, action: str, location: str, obj: str, target_xyz: np.ndarray) -> None:
+        first = self.step + 1
+        self.call("hand", target_xyz)
+        self.events.append(PlannedEvent(action, location, obj, first, self.step,
+                                        tuple(float(v) for v in target_xyz)))
+        if action == "place":
+            obj_held, since = self.held
+            self.carries.append(CarryInterval(obj_held, since, self.step))
+            self.objects[obj_held] = np.asarray(target_xyz, float)
+            self.held = None
+        else:
+            self.held = (obj, self.step)
+
+
+def _plan_targets(state: _Rollout, actions: tuple[str, ...], task_objects: tuple[str, ...],
+                  where: dict[str, str]) -> list[tuple[str, str, str, np.ndarray | None]]:
+    """Per action ``(action, location, object, hand target)``; ``go`` actions get the target of the next
+    manipulation at their location (None when nothing follows)."""
+    position = None
+    out = []
+    held = None
+    for action in actions:
+        if action in GO_ACTIONS:
+            position = GO_ACTIONS[action]
+            out.append([action, position, "", None])
+            continue
+        if position is None:
+            position = state.scene.location_at(state.pelvis()) or ""
+        if action in PICK_ACTIONS:
+            kind = PICK_ACTIONS[action]
+            options = sorted(o for o in task_objects if object_kind(o) == kind and where[o] == position)
+            if not options:
+                raise PredictError(f"plan picks a {kind} at {position}, where no task object of that kind is")
+            obj = options[int(state.rng.integers(len(options)))]
+            where[obj] = ""
+            held = obj
+            out.append([action, position, obj, None])
+        else:  # place
+            out.append([action, position, held, None])
+            where[held] = position
+            held = None
+    return out
+
+
+def predict_forecast(bundle: ModelBundle, recording: Recording, segment: TaskSegment, seed: int = 0, *,
+                     scene: Scene | None = None) -> tuple[HumanForecast, LongTermPrediction]:
+    """Predict the human over the whole task ``segment`` of ``recording`` (see the module docstring).
+
+    Args:
+      bundle: the trained model (:func:`load_default_model`).
+      recording: the recording (only poses up to the segment start, the object poses and the furniture
+        at the start, and the segment's objects and their goal locations are used).
+      segment: the task segment (``lgpjax.data.segments.TaskSegment``).
+      seed: seed of the stochastic choices (plan, objects, walking speeds); equal seeds give equal results.
+      scene: the planner's scene (default ``scene_from_recording(recording, segment.start)``).
+
+    Returns:
+      ``(forecast, details)``: the :class:`HumanForecast` (dt 0.1 s when the network runs at 10 Hz; the human is
+      absent after the last predicted step) and the :class:`LongTermPrediction`.
+    """
+    scene = scene_from_recording(recording, segment.start) if scene is None else scene
+    rng = np.random.default_rng(seed)
+    instance = task_instance(recording, segment, scene)
+    mdp = build_mdp(instance)
+    plan = bundle.policy.rollout(mdp, rng, horizon=instance.horizon(bundle.config.rollout.policy_horizon_slack))
+    state = _Rollout(bundle, recording, segment, scene, rng)
+    steps = _plan_targets(state, plan.actions, instance.objects, dict(instance.initial))
+    rc = bundle.config.rollout
+    for i, (action, location, obj, _) in enumerate(steps):
+        if action in GO_ACTIONS:
+            nxt = steps[i + 1] if i + 1 < len(steps) else None
+            if nxt is not None and nxt[0] not in GO_ACTIONS:
+                target = _hand_target(state, nxt[0], location, nxt[2], rc)
+                nxt[3] = target
+            else:
+                c = np.asarray(scene.location(location).center)
+                target = np.array([c[0], c[1], 0.0])
+            state.walk(location, target)
+        else:
+            target = steps[i][3] if steps[i][3] is not None else _hand_target(state, action, location, obj, rc)
+            state.manipulate(action, location, obj, target)
+    if state.held is not None:  # a plan that ends holding an object: carried to the end of the forecast
+        state.carries.append(CarryInterval(state.held[0], state.held[1], state.step))
+    poses = np.asarray(state.poses)
+    positions = pelvis_positions(poses, recording.fixed_offsets)
+    human_at = {loc.name: np.linalg.norm(positions - np.asarray(loc.center), axis=1) <= loc.area_radius
+                for loc in scene.locations}
+    dt = 1.0 / bundle.config.windows.rate_hz
+    forecast = HumanForecast(positions, scene.human_radius, tuple(state.carries), dt)
+    details = LongTermPrediction(recording.name, int(segment.start), int(segment.end), int(seed), poses, positions,
+                                 plan.actions, plan.solved, tuple(state.events), forecast.carries, human_at)
+    return forecast, details
+
+
+def _hand_target(state: _Rollout, action: str, location: str, obj: str, rc) -> np.ndarray:
+    """The hand goal of a pick (the object) or a place (closest free surface point to the pelvis)."""
+    if action in PICK_ACTIONS:
+        return state.objects[obj].copy()
+    loc = state.scene.location(location)
+    resting = state.resting()
+    height = rest_height(loc, resting)
+    candidates = surface_points(loc, height, rc.surface_grid)
+    return closest_free_point(candidates, resting, rc.free_spacing, state.pelvis())

@@ -1,0 +1,175 @@
+"""The predictor on a small generated dataset: windows, demonstrations, `lgpjax predict train|eval|rollout`
+end to end with a tiny config, and the long-term rollout's timeline against its own trajectory."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lgpjax.cli import main
+from lgpjax.data.loader import load_dataset
+from lgpjax.data.scene_from_data import scene_from_recording
+from lgpjax.data.segments import find_segments, task_stretches
+from predict.config import WindowConfig, load_predict_config
+from predict.data import build_window_set, event_frames
+from predict.fk import KINDS, GoalFK
+from predict.policy import recording_demonstrations
+
+RECORDINGS = ("p4_1", "p6_1")  # two participants, short recordings
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory) -> Path:
+    from lgpjax.data.cache import generate_atomically
+
+    target = Path(os.environ["LGPJAX_CACHE"]) / "predict_tests_p4_p6"
+    if not target.exists():
+        generate_atomically(target, 0, recordings=list(RECORDINGS))
+    return target
+
+
+@pytest.fixture(scope="module")
+def dataset(data_dir):
+    return load_dataset(data_dir)
+
+
+@pytest.fixture(scope="module")
+def trained(data_dir, tmp_path_factory):
+    """A tiny model trained through the CLI (no MJX goal term, so the step compiles quickly)."""
+    work = tmp_path_factory.mktemp("predict_work")
+    config = work / "tiny.yaml"
+    config.write_text(
+        f"name: tiny\ndata_dir: {data_dir}\nworkdir: {work}\n"
+        "windows: {observed_steps: 4, predicted_steps: 10, train_chunks: 2, max_train_windows: 64, max_test_windows: 32}\n"
+        "model: {hidden: 8}\nloss: {goal: 0.0}\n"
+        "train: {steps: 4, batch_size: 8, checkpoint_every: 2, warmup_steps: 0}\n"
+        "policy: {steps: 50, rollouts_per_demo: 5}\n"
+    )
+    assert main(["predict", "train", "--config", str(config), "--no-progress"]) == 0
+    return config
+
+
+def test_windows_are_canonical_with_goals_from_the_kinematics(dataset):
+    config = WindowConfig(observed_steps=4, predicted_steps=5, train_chunks=2, max_train_windows=200,
+                          max_test_windows=50)
+    fk = GoalFK.create()
+    ws = build_window_set(dataset, config, fk, seed=0)
+    assert ws.body_names == RECORDINGS
+    for split, chunks in (("train", 2), ("test", 1)):
+        for kind in KINDS:
+            w = getattr(ws, split)[kind]
+            assert w.poses.shape[1:] == (1 + 4 + chunks * 5, 66) and w.goals.shape[1:] == (chunks, 3)
+            assert set(w.recording) == ({"p4_1"} if split == "train" else {"p6_1"})
+            ref = w.poses[:, 4]
+            np.testing.assert_allclose(ref[:, 0:2], 0.0, atol=1e-5)
+            # the goal of every call is the goal body at that call's last pose (same frame)
+            for c in range(chunks):
+                last = w.poses[:, 4 + (c + 1) * 5]
+                reached = fk.positions_host(last, ws.body_pos[w.body[0]])[:, KINDS.index(kind)]
+                np.testing.assert_allclose(reached, w.goals[:, c], atol=1e-4)
+    # hand windows end near grasps / releases, pelvis windows move
+    rec = dataset["p4_1"]
+    events = event_frames(rec)
+    hand = ws.train["hand"]
+    assert np.all(np.min(np.abs(hand.end_frame[:, None] - events[None]), axis=1) <= 0.3 * 120)
+    pelvis = ws.train["pelvis"]
+    moved = np.linalg.norm(rec.human[pelvis.end_frame, :2] - rec.human[pelvis.end_frame - 5 * 12, :2], axis=1)
+    assert np.all(moved >= 0.3 - 1e-9)
+
+
+def test_demonstrations_from_the_segmentation_reach_their_goals(dataset):
+    for name in RECORDINGS:
+        rec = dataset[name]
+        demos = recording_demonstrations(rec, "set_table_1")
+        stretches = [s for s in task_stretches(rec) if s.task == "set_table_1" and s.carries]
+        assert len(demos) == len(stretches) >= 1
+        for demo, stretch in zip(demos, stretches):
+            assert demo.participant == name.split("_")[0]
+            assert demo.actions.count("place") == stretch.n_carries
+            assert set(demo.instance.goal.values()) == {"table"}
+
+
+def test_train_eval_rollout_from_the_command_line(trained, dataset, tmp_path, capsys):
+    config = load_predict_config(trained)
+    work = config.resolved_workdir()
+    for name in ("hand_goal", "hand_nogoal", "pelvis_goal", "pelvis_nogoal"):
+        assert (work / f"{name}.ckpt").is_file()
+    report = json.loads((work / "train_report.json").read_text())
+    assert report["policy_cross_validation"]["participants"] == ["p4", "p6"]
+    capsys.readouterr()
+    assert main(["predict", "eval", "--config", str(trained), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "goal-conditioned" in out and "zero-velocity" in out and "7.99 vs 10.14" in out and "3.84 vs 12.56" in out
+    ev = json.loads((work / "eval_report.json").read_text())
+    assert ev["test_recordings"] == ["p6_1"] and set(ev["overall"]) == {"goal", "nogoal", "zero_velocity"}
+    assert ev["overall"]["zero_velocity"]["base_cm"] > 0
+
+    segments = find_segments(dataset["p6_1"])
+    assert segments
+    out_json = tmp_path / "forecast.json"
+    assert main(["predict", "rollout", "--config", str(trained), "--recording", "p6_1", "--segment", "0",
+                 "--out", str(out_json), "--runs", "2"]) == 0
+    doc = json.loads(out_json.read_text())
+    assert len(doc["runs"]) == 2 and out_json.with_suffix(".png").stat().st_size > 10_000
+    assert main(["predict", "rollout", "--config", str(trained), "--recording", "p6_1", "--segment", "99",
+                 "--out", str(out_json)]) == 2
+    assert "out of range" in capsys.readouterr().err
+
+
+def test_rollout_timeline_is_consistent_with_its_trajectory(trained, dataset):
+    from lgpjax.data.timelines import pelvis_xy
+    from predict.poses import pelvis_positions
+    from predict.rollout import ModelBundle, predict_forecast
+
+    bundle = ModelBundle.load(load_predict_config(trained))
+    rec = dataset["p6_1"]
+    segment = find_segments(rec)[0]
+    scene = scene_from_recording(rec, segment.start)
+    forecast, details = predict_forecast(bundle, rec, segment, seed=3)
+    n = forecast.n_steps
+    assert details.poses.shape == (n, 66) and forecast.dt == pytest.approx(0.1)
+    np.testing.assert_allclose(forecast.positions, pelvis_positions(details.poses, rec.fixed_offsets))
+    frames = np.arange(segment.start, segment.end, 97)
+    np.testing.assert_allclose(pelvis_positions(rec.human[frames], rec.fixed_offsets), pelvis_xy(rec, frames))
+    np.testing.assert_allclose(details.poses[0], rec.human[segment.start])  # step 0 = the recorded present
+    for loc in scene.locations:
+        inside = np.linalg.norm(forecast.positions - np.asarray(loc.center), axis=1) <= loc.area_radius
+        np.testing.assert_array_equal(details.human_at[loc.name], inside)
+    # carries run from a pick's last step to the following place's last step, objects of the task
+    picks = [e for e in details.events if e.action.startswith("pick")]
+    places = [e for e in details.events if e.action == "place"]
+    assert len(picks) - 1 <= len(places) <= len(picks)
+    ends = [p.last_step for p in places] + [n - 1] * (len(picks) - len(places))  # a plan may end holding one
+    assert len(forecast.carries) == len(picks)
+    for carry, pick, end in zip(sorted(forecast.carries, key=lambda c: c.start), picks, ends):
+        assert (carry.obj, carry.start, carry.end) == (pick.obj, pick.last_step, end)
+        assert carry.obj in segment.objects
+        assert forecast.carrying(carry.start) == {carry.obj} and carry.obj not in forecast.carrying(carry.end + 1)
+    steps = sorted((e.first_step, e.last_step) for e in details.events)
+    assert steps[0][0] == 1 and steps[-1][1] == n - 1
+    assert all(b[0] == a[1] + 1 for a, b in itertools.pairwise(steps))  # the events tile the trajectory
+    again, details_again = predict_forecast(bundle, rec, segment, seed=3)
+    np.testing.assert_array_equal(again.positions, forecast.positions)
+    assert details_again.actions == details.actions
+
+
+def test_corrupt_checkpoint_gives_one_line_error(trained, tmp_path, capsys):
+    config = load_predict_config(trained)
+    work = tmp_path / "broken"
+    work.mkdir()
+    for f in config.resolved_workdir().iterdir():
+        (work / f.name).write_bytes(f.read_bytes())
+    ckpt = work / "pelvis_nogoal.ckpt"
+    ckpt.write_bytes(ckpt.read_bytes()[:-7])
+    assert main(["predict", "eval", "--config", str(trained), "--workdir", str(work), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "pelvis_nogoal.ckpt: corrupt checkpoint" in err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("train: {stepz: 3}\n")
+    assert main(["predict", "train", "--config", str(bad)]) == 2
+    assert "unknown setting 'train.stepz'" in capsys.readouterr().err
