@@ -33,7 +33,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "lgpjax.symbolic.cli",
     "lgpjax.nlp.cli",
     "lgpjax.data.cli",
-    "lgpjax.lgp.cli",
     "lgpjax.eval.cli",
     "predict.cli",
 )

@@ -2,17 +2,34 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import pytest
 
 from lgpjax.cli import main
 from lgpjax.config import load_config
 from lgpjax.errors import ConfigError
-from lgpjax.lgp.demo import DemoConfig
 from lgpjax.paths import configs_dir
 
 
-def test_shipped_demo_config_loads():
-    assert load_config(configs_dir() / "demo.yaml", DemoConfig) == DemoConfig()
+@dataclass(frozen=True)
+class ExampleSettings:
+    """A small settings class of the kind every command's config is."""
+
+    max_skeletons: int = 32
+    limit: int | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.max_skeletons < 1:
+            raise ConfigError(f"max_skeletons must be >= 1, got {self.max_skeletons}")
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in configs_dir().glob("experiment_*.yaml")))
+def test_shipped_experiment_configs_load(name):
+    from lgpjax.eval.config import ExperimentConfig, load_experiment_config
+
+    assert isinstance(load_experiment_config(configs_dir() / name), ExperimentConfig)
 
 
 @pytest.mark.parametrize(
@@ -31,17 +48,17 @@ def test_bad_yaml_is_reported_with_the_file(tmp_path, text, message):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
     with pytest.raises(ConfigError, match=message):
-        load_config(path, DemoConfig)
+        load_config(path, ExampleSettings)
 
 
 def test_cli_reports_a_bad_config_in_one_line(tmp_path, capsys):
     path = tmp_path / "bad.yaml"
     path.write_text("limits: 3\n")
-    assert main(["demo", "--config", str(path)]) == 2
+    assert main(["eval", "--config", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unknown setting 'limits'" in err[0] and "bad.yaml" in err[0]
 
 
 def test_missing_config_file(tmp_path):
     with pytest.raises(ConfigError, match="cannot read config"):
-        load_config(tmp_path / "none.yaml", DemoConfig)
+        load_config(tmp_path / "none.yaml", ExampleSettings)

@@ -210,19 +210,21 @@ def _plot_onto_dataset_file(w):
     return ["data", "plot", d, "--recording", "p1_1", "--out", d / "p1_1_human_data.hdf5"], {}, [d]
 
 
-def _demo_onto_config(w):
-    cfg = w.root / "demo.yaml"
-    cfg.write_text("limit: 1\n")
-    return ["demo", w.data, "--config", cfg, "--out", cfg], {}, [cfg, w.data]
+def _eval_onto_config(w):
+    cfg = w.root / "eval.yaml"
+    cfg.write_text("seed: 0\n")
+    return ["eval", "--data-dir", w.data, "--config", cfg, "--out", cfg], {}, [cfg, w.data]
 
 
-def _demo_onto_dataset_file(w):
-    d = _copy_dataset(w, "demo_onto")
-    return ["demo", d, "--out", d / "scene.xml"], {}, [d]
+def _eval_onto_dataset_dir(w):
+    d = _copy_dataset(w, "eval_onto")
+    return ["eval", "--data-dir", d, "--out", d], {}, [d]
 
 
-def _demo_onto_domain(w):
-    return ["demo", w.data, "--out", DOMAIN], {}, [DOMAIN]
+def _eval_seed_negative(w):
+    cfg = w.root / "neg_seed.yaml"
+    cfg.write_text("seed: -1\n")
+    return ["eval", "--config", cfg, "--out", w.root / "neg_out"], {"LGPJAX_DATA_DIR": ""}, [cfg]
 
 
 def _generate_force_onto_download(w):
@@ -328,9 +330,8 @@ CASES = [
     Case("solve-out-hardlink-to-input", _solve_onto_hardlink, 2, "is the input"),
     Case("solve-out-through-linked-dir", _solve_through_linked_dir, 2, "is the input"),
     Case("plot-out-is-a-dataset-file", _plot_onto_dataset_file, 2, "is the input"),
-    Case("demo-out-is-its-config", _demo_onto_config, 2, "is the input"),
-    Case("demo-out-is-a-dataset-file", _demo_onto_dataset_file, 2, "is the input"),
-    Case("demo-out-is-the-domain", _demo_onto_domain, 2, "is the input"),
+    Case("eval-out-is-its-config", _eval_onto_config, 2, "is the input"),
+    Case("eval-out-is-the-dataset", _eval_onto_dataset_dir, 2, "is the input"),
     Case("generate-force-onto-a-download", _generate_force_onto_download, 2, "not a dataset this generator wrote"),
     # no traceback: corrupt files
     Case("inspect-flipped-header", _inspect_flipped("inspect"), 2, "corrupt or unreadable HDF5"),
@@ -347,8 +348,7 @@ CASES = [
          2, "--seed must be an integer in 0..2^63-1"),
     Case("segments-seed-negative", _simple(lambda w: ["data", "segments", "--seed", "-1"],
                                            env={"LGPJAX_DATA_DIR": ""}), 2, "--seed must be"),
-    Case("demo-seed-negative", _simple(lambda w: ["demo", "--seed", "-1", "--out", w.root / "d.json"],
-                                       env={"LGPJAX_DATA_DIR": ""}), 2, "seed must be"),
+    Case("eval-seed-negative", _eval_seed_negative, 2, "seed must be"),
     Case("example-seed-negative", _simple(lambda w: ["nlp", "example", "--out", w.root / "e.jsonl", "--seed", "-5"]),
          2, "--seed must be"),
     Case("generate-seed-too-large", _simple(lambda w: ["data", "generate", "--out", w.root / "big", "--seed", str(2**64)]),
@@ -356,8 +356,8 @@ CASES = [
     # no traceback: output paths that are directories, checked before the work
     Case("plot-out-is-a-directory", _simple(lambda w: ["data", "plot", w.data, "--recording", "p1_1", "--out", w.root],
                                             lambda w: [w.data]), 2, "is a directory"),
-    Case("demo-out-is-a-directory", _simple(lambda w: ["demo", w.data, "--out", w.root], lambda w: [w.data]),
-         2, "is a directory"),
+    Case("eval-out-is-a-file", _simple(lambda w: ["eval", "--data-dir", w.data, "--out", w.problems],
+                                       lambda w: [w.data, w.problems]), 2, "is a file"),
     Case("example-out-is-a-directory", _simple(lambda w: ["nlp", "example", "--out", w.root]), 2, "is a directory"),
     Case("generate-out-is-a-file", _simple(lambda w: ["data", "generate", "--out", w.problems], lambda w: [w.problems]),
          2, "is a file"),

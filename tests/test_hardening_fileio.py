@@ -9,8 +9,14 @@ import pytest
 
 from lgpjax.errors import ConfigError, LgpjaxError
 from lgpjax.fileio import (
-    MAX_SEED, OutputPathError, atomic_write_bytes, atomic_write_json, atomic_write_text, check_output_path,
-    check_seed, default_file_mode,
+    MAX_SEED,
+    OutputPathError,
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    check_output_path,
+    check_seed,
+    default_file_mode,
 )
 
 
@@ -124,16 +130,6 @@ def test_good_seeds(seed):
 def test_bad_seeds(seed):
     with pytest.raises(ConfigError, match="--seed must be an integer"):
         check_seed(seed)
-
-
-def test_demo_report_writer_is_atomic_and_keeps_permissions(tmp_path, umask022):
-    from lgpjax.lgp.demo import write_report
-
-    out = tmp_path / "demo.json"
-    out.write_text("{}")
-    out.chmod(0o664)
-    write_report({"n_segments": 0, "cost": float("inf")}, out)
-    assert _mode(out) == 0o664 and '"cost": Infinity' in out.read_text()
 
 
 def test_generate_force_replaces_only_a_generated_dataset(tmp_path, monkeypatch):

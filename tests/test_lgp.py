@@ -111,25 +111,6 @@ def test_segment_problem_matches_object_positions(recording):
         assert result.length == 4 * moved and result.count == math.factorial(moved)
 
 
-def test_demo_pipeline_end_to_end(dataset_dir, recording):
-    from lgpjax.lgp.demo import DemoConfig, run_demo
-
-    report = run_demo(dataset_dir, DemoConfig(max_skeletons=4, limit=2), log=lambda *_: None)
-    assert report["n_segments"] == 2
-    segments = find_segments(recording)[:2]
-    for row, segment in zip(report["segments"], segments):
-        assert row["segment"]["start"] == segment.start
-        n = len(segment.objects)
-        assert row["length"] == 4 * n and row["count"] == math.factorial(n)
-        assert row["ranked"] == min(4, row["count"])
-        assert len(row["best_rank_skeleton"]) == row["length"]
-        assert row["feasible"] == (row["max_violation"] <= 1e-3)
-        assert row["status"] in ("solved", "infeasible", "max_iter")
-        # the robot really travels between the shelves and the table
-        assert row["path_length_m"] > 2.0 * n
-    assert report["n_feasible"] == sum(r["feasible"] for r in report["segments"])
-
-
 def test_ground_truth_task_degrades_the_human_after_its_third_carry(recording):
     from lgpjax.lgp.ground_truth import GroundTruthHuman, ground_truth_task
 

@@ -1,10 +1,11 @@
 """The whole experiment as one frozen config (``configs/experiment_gt.yaml`` is its YAML form).
 
 Every parameter of a run is a field here or in a nested config: the data and the segment
-selection, the degraded ground-truth human, the planner (trigger, timeout, skeleton cap,
-tie rule, phase durations, NLP weights and solver settings), the executor's clearance
-checks, the planning modes and the report. Load it with :func:`load_experiment_config`
-(strict keys and types, ``yaml.safe_load``).
+selection, the degraded ground-truth human, the predicted human (Experiment B,
+``configs/experiment_pred.yaml``), the planner (trigger, timeout, skeleton cap, tie rule,
+phase durations, NLP weights and solver settings), the executor's clearance checks, the
+planning modes and the report. Load it with :func:`load_experiment_config` (strict keys
+and types, ``yaml.safe_load``).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from lgpjax.config import load_config
 from lgpjax.errors import ConfigError
@@ -49,6 +51,52 @@ class ReportConfig:
 
 
 @dataclass(frozen=True)
+class PredictionConfig:
+    """The predicted human the planner is told about (the paper's Experiment B).
+
+    With ``enabled`` every selected segment runs once per seed of ``seeds``: the predictor's
+    long-term rollout of the whole task from the segment start (stochastic by seed) is what
+    the planner sees (forecast shifted to each planning moment: positions, radius and the
+    ``human-carry`` timeline), while the executor checks clearance against, and moves the
+    objects of, the segment's recorded human degraded by ``human.carries_kept``.
+
+    Attributes:
+      enabled: plan against the prediction (False: Experiment A, the degraded ground truth).
+      model_config: the predictor's settings (YAML, ``predict.config.PredictConfig``); None:
+        the built-in default model (``configs/predict/default.yaml``).
+      train_if_missing: train the model first when its checkpoints are missing.
+      seeds: one run per seed and segment (the paper: 5 stochastic prediction runs).
+      segments: ``spread``: ``count`` segments spread evenly over the ordered selected ones,
+        ``round(i (n - 1) / (count - 1))`` for ``i = 0 .. count - 1`` (the data package's fixed
+        prediction list, ``lgpjax data segments --prediction``); ``held_out``: the first
+        ``count`` selected segments of the predictor's held-out test participants; ``all``:
+        every selected segment.
+      count: segments of ``spread`` / ``held_out`` (the paper: 8).
+      carries_kept: the predicted human is cut after the end of its ``carries_kept``-th
+        predicted carry, as the actual human is after its ``human.carries_kept``-th recorded
+        one (None: the whole predicted rollout).
+    """
+
+    enabled: bool = False
+    model_config: str | None = None
+    train_if_missing: bool = True
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    segments: Literal["spread", "held_out", "all"] = "spread"
+    count: int = 8
+    carries_kept: int | None = 3
+
+    def __post_init__(self) -> None:
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ConfigError(f"prediction.seeds must be distinct and non-empty, got {list(self.seeds)}")
+        if self.segments not in ("spread", "held_out", "all"):
+            raise ConfigError(f"prediction.segments must be spread, held_out or all, got {self.segments!r}")
+        if self.count < 1:
+            raise ConfigError(f"prediction.count must be >= 1, got {self.count}")
+        if self.carries_kept is not None and self.carries_kept < 0:
+            raise ConfigError(f"prediction.carries_kept must be >= 0 or null, got {self.carries_kept}")
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     """One evaluation.
 
@@ -60,7 +108,9 @@ class ExperimentConfig:
       domain: PDDL domain file (a name under ``configs/domains`` or a path).
       tasks: instructions whose stretches are segments.
       min_carries, max_carries: carried-object counts of a selected segment.
-      human: the degraded ground-truth human.
+      human: the degraded ground-truth human (with ``prediction.enabled``: the actual human
+        the executor checks against).
+      prediction: the predicted human the planner sees instead (Experiment B).
       planner: planner settings shared by the modes.
       executor: execution and clearance checks.
       modes: the planning modes run on every segment, in order.
@@ -76,6 +126,7 @@ class ExperimentConfig:
     min_carries: int = 4
     max_carries: int = 7
     human: GroundTruthHuman = GroundTruthHuman()
+    prediction: PredictionConfig = PredictionConfig()
     planner: PlannerConfig = PlannerConfig()
     executor: ExecutorConfig = ExecutorConfig()
     modes: tuple[ModeConfig, ...] = (SINGLE, DYNAMIC)

@@ -23,8 +23,13 @@ Per mode, over the evaluated segments:
   true human (a run whose only fault was a collision counts as a success);
 * **collisions**: runs with one, with the human / furniture, those where the robot stood
   (< 0.1 m/s) when the human first reached it, and how deep the overlaps were;
-* **set IoU**: per evaluated segment, ``|H ∩ O| / |H ∪ O|`` between the objects the
-  human carries (``H``) and the task's objects (``O``).
+* **set IoU**: per evaluated run, ``|H ∩ O| / |H ∪ O|`` between the objects the
+  human carries (``H``; with a predicted human, Experiment B, the objects the *predicted*
+  human carries) and the task's objects (``O``);
+* **prediction** (Experiment B runs only): how often the predicted task plan reaches the
+  goal, the predicted-vs-actual pelvis error, the predicted human's objects (all / also
+  carried by the actual human), the actual human's objects it missed, and how long each
+  human is present.
 
 Means and standard deviations are population statistics (``numpy.std``, ddof 0).
 """
@@ -48,6 +53,20 @@ PAPER_EXPERIMENT_A: dict[str, dict[str, tuple[float, float] | float | None]] = {
 }
 """The paper's Experiment A (human ground truth, degraded): success, mean +- std of the rest."""
 
+PAPER_EXPERIMENT_B: dict[str, dict[str, tuple[float, float] | float | None]] = {
+    "single": {
+        "success_rate": 0.912, "symbolic_plan_time": 0.0005, "task_time_reduction": 0.298,
+        "path_ratio": (1.0, 0.0), "replans": None, "iou_set": (0.34, 0.13),
+    },
+    "dynamic": {
+        "success_rate": 1.0, "symbolic_plan_time": 0.0006, "task_time_reduction": 0.300,
+        "path_ratio": (0.626, 0.155), "replans": (3.0, 0.87), "iou_set": (0.34, 0.13),
+    },
+}
+"""The paper's Experiment B (long-term prediction, 8 segments x 5 runs); its IoU is a set IoU
+between the predicted human's objects and the task's; no spread is printed for the symbolic
+time and the task time reduction."""
+
 
 def _stats(values: Sequence[float]) -> dict:
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
@@ -70,11 +89,11 @@ def failure_kind(reason: str | None) -> str:
 
 
 def segment_key(record: dict) -> tuple:
-    """The identity of a record's segment: ``(recording, start, end)`` or its task name."""
+    """The identity of a record's run: ``(recording, start, end)`` or its task name, then the
+    prediction seed when the run has one (Experiment B: one run per segment and seed)."""
     seg = record.get("segment") or {}
-    if "recording" in seg:
-        return (seg["recording"], int(seg["start"]), int(seg["end"]))
-    return (record["task"],)
+    key = (seg["recording"], int(seg["start"]), int(seg["end"])) if "recording" in seg else (record["task"],)
+    return key if seg.get("run_seed") is None else (*key, int(seg["run_seed"]))
 
 
 def human_clearance(record: dict) -> float | None:
@@ -186,4 +205,21 @@ def summarize(
                 "seconds": float(sum(e.get("seconds", 0.0) for e in nlp_events)),
             },
         }
+        predicted = [r for r in runs if "prediction" in r]
+        if predicted:
+            out[mode]["prediction"] = _prediction_stats(predicted)
     return out
+
+
+def _prediction_stats(runs: Sequence[dict]) -> dict:
+    """The prediction part of the table (module docstring) over Experiment-B runs."""
+    return {
+        "plan_solved_rate": sum(1 for r in runs if r["prediction"]["solved"]) / len(runs),
+        "position_error_mean_m": _stats([r["prediction_error_m"]["mean"] for r in runs]),
+        "objects_predicted": _stats([len(r["predicted_human_objects"]) for r in runs]),
+        "objects_right": _stats([len(r["prediction"]["objects_right"]) for r in runs]),
+        "objects_missed": _stats([len(r["prediction"]["objects_missed"]) for r in runs]),
+        "steps_predicted": _stats([r["prediction"]["n_steps"] for r in runs]),
+        "steps_actual": _stats([r["human_end_step"] for r in runs]),
+        "seconds": _stats([r["prediction"]["seconds"] for r in runs]),
+    }

@@ -9,9 +9,13 @@ Figures (matplotlib, Agg backend), in ``DIR/figures/``:
   re-solves), the time and the remaining skeleton length against task progress
   (step / completion step of its run);
 * ``paths.png``: one segment from above: furniture and chairs, the human's path (red)
-  and every mode's executed robot path (single planning green, dynamic blue);
+  and every mode's executed robot path (single planning green, dynamic blue); with a
+  predicted human (Experiment B) also the run's prediction (magenta, dashed);
+* ``prediction_paths.png`` (Experiment B): per evaluated segment, the actual human's path,
+  the predicted paths of every seed and the robot's path of one run;
 
-and ``DIR/animation.gif``: the same segment over time, robot, human and objects moving.
+and ``DIR/animation.gif``: the same segment over time, robot, human and objects moving
+(and the predicted human beside the real one, a dashed magenta circle).
 """
 
 from __future__ import annotations
@@ -23,12 +27,13 @@ from pathlib import Path
 import numpy as np
 
 from lgpjax.eval.config import ExperimentConfig
-from lgpjax.eval.metrics import PAPER_EXPERIMENT_A, segment_key
+from lgpjax.eval.metrics import PAPER_EXPERIMENT_A, PAPER_EXPERIMENT_B, segment_key
 from lgpjax.fileio import atomic_write_bytes, atomic_write_text, make_output_dir
 
 MODE_COLORS = {"single": "tab:green", "dynamic": "tab:blue"}
 OTHER_COLORS = ("tab:orange", "tab:purple", "tab:brown", "tab:olive", "tab:cyan")
 HUMAN_COLOR = "tab:red"
+PREDICTED_COLOR = "magenta"
 OBJECT_COLORS = {"red": "red", "green": "green", "blue": "blue", "pink": "hotpink"}
 
 
@@ -104,8 +109,14 @@ def figure_paths(records_of_segment: dict[str, dict], modes: Sequence[str], path
     fig, ax = plt.subplots(figsize=(6, 6))
     _draw_scene(ax, first["scene"])
     human = np.asarray(first["human_path"], float)
+    predicted = np.asarray(first.get("predicted_human_path", []), float)
     if human.size:
-        ax.plot(human[:, 0], human[:, 1], color=HUMAN_COLOR, lw=1.2, label="human (degraded)")
+        ax.plot(human[:, 0], human[:, 1], color=HUMAN_COLOR, lw=1.2,
+                label="actual human (recorded, degraded)" if predicted.size else "human (degraded)")
+    if predicted.size:
+        ax.plot(predicted[:, 0], predicted[:, 1], color=PREDICTED_COLOR, lw=1.2, ls="--",
+                label=f"predicted human (seed {first.get('run_seed')})")
+        ax.plot(*predicted[-1], "x", color=PREDICTED_COLOR, ms=6)
     for mode in modes:
         r = records_of_segment.get(mode)
         if r is None:
@@ -119,6 +130,40 @@ def figure_paths(records_of_segment: dict[str, dict], modes: Sequence[str], path
         ax.plot(*human[-1], "x", color=HUMAN_COLOR, ms=6)
     ax.set_title(f"{first['task']} (o start, x human removed)")
     ax.legend(loc="lower left", fontsize=7)
+    _save(fig, path)
+    plt.close(fig)
+
+
+def figure_prediction_paths(records: Sequence[dict], mode: str, path: Path) -> None:
+    """Per segment: actual human (red), every seed's predicted human (magenta, dashed), one run's robot path."""
+    plt = _pyplot()
+    segments: dict[tuple, list[dict]] = {}
+    for r in records:
+        segments.setdefault(segment_key(r)[:-1], []).append(r)
+    keys = list(segments)[:8]
+    cols = min(4, len(keys))
+    rows = -(-len(keys) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.6 * rows), squeeze=False)
+    for ax in axes.flat[len(keys):]:
+        ax.axis("off")
+    for ax, key in zip(axes.flat, keys):
+        runs = sorted(segments[key], key=lambda r: r.get("run_seed", 0))
+        shown = next((r for r in runs if r["mode"] == mode), runs[0])
+        _draw_scene(ax, shown["scene"])
+        for i, r in enumerate({r.get("run_seed"): r for r in runs}.values()):
+            p = np.asarray(r.get("predicted_human_path", []), float)
+            if p.size:
+                ax.plot(p[:, 0], p[:, 1], color=PREDICTED_COLOR, lw=0.8, ls="--", alpha=0.7,
+                        label="predicted human (each seed)" if i == 0 else None)
+        human = np.asarray(shown["human_path"], float)
+        if human.size:
+            ax.plot(human[:, 0], human[:, 1], color=HUMAN_COLOR, lw=1.2, label="actual human")
+        robot = np.asarray(shown["robot_path"], float)
+        ax.plot(robot[:, 0], robot[:, 1], color=mode_color(shown["mode"], [shown["mode"]]), lw=1.2,
+                label=f"robot, {shown['mode']} seed {shown.get('run_seed')} ({'ok' if shown['success'] else 'failed'})")
+        ax.set_title(shown["task"].split("#")[0], fontsize=8)
+        ax.tick_params(labelsize=6)
+    axes.flat[0].legend(loc="lower left", fontsize=6)
     _save(fig, path)
     plt.close(fig)
 
@@ -207,8 +252,12 @@ def animation_gif(record: dict, path: Path, stride: int, fps: int) -> None:
     trail, = ax.plot([], [], color=color, lw=1)
     robot_disc = Circle(robot[0], record["scene"]["robot_radius"], color=color, zorder=4)
     human_disc = Circle((np.nan, np.nan), record["scene"]["human_radius"], color=HUMAN_COLOR, alpha=0.8, zorder=4)
+    predicted = np.asarray(record.get("predicted_human_path", []), float).reshape(-1, 2)
+    predicted_disc = Circle((np.nan, np.nan), record["scene"]["human_radius"], fill=False, ls="--", lw=1.5,
+                            color=PREDICTED_COLOR, zorder=4)
     ax.add_patch(robot_disc)
     ax.add_patch(human_disc)
+    ax.add_patch(predicted_disc)
     markers = {}
     for o in objects:
         c, m = _object_style(o)
@@ -220,10 +269,12 @@ def animation_gif(record: dict, path: Path, stride: int, fps: int) -> None:
         trail.set_data(robot[: k + 1, 0], robot[: k + 1, 1])
         robot_disc.center = robot[k]
         human_disc.center = human[k] if k < len(human) else (np.nan, np.nan)
+        predicted_disc.center = predicted[k] if k < len(predicted) else (np.nan, np.nan)
         for o, track in objects.items():
             markers[o].set_data([track[k, 0]], [track[k, 1]])
-        title.set_text(f"{record['task']} {record['mode']}  t = {k / 10:.1f} s")
-        return [trail, robot_disc, human_disc, title, *markers.values()]
+        title.set_text(f"{record['task']} {record['mode']}  t = {k / 10:.1f} s"
+                       + ("\n(red: actual human, dashed magenta: predicted)" if predicted.size else ""))
+        return [trail, robot_disc, human_disc, predicted_disc, title, *markers.values()]
 
     animation = FuncAnimation(fig, draw, frames=frames, blit=False)
     tmp = path.with_name(f".{path.name}.partial.gif")
@@ -238,9 +289,11 @@ def animation_gif(record: dict, path: Path, stride: int, fps: int) -> None:
 def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[str]) -> str:
     """``report.md``: the measured table beside the paper's, failures, stage times, figures."""
     modes = list(summary["modes"])
+    predicted = config.prediction.enabled
+    paper = PAPER_EXPERIMENT_B if predicted else PAPER_EXPERIMENT_A
     head = "| metric | " + " | ".join(
-        (f"paper {m} | {m}" if m in PAPER_EXPERIMENT_A else m) for m in modes) + " |"
-    sep = "|---|" + "|".join(("---|---" if m in PAPER_EXPERIMENT_A else "---") for m in modes) + "|"
+        (f"paper {m} | {m}" if m in paper else m) for m in modes) + " |"
+    sep = "|---|" + "|".join(("---|---" if m in paper else "---") for m in modes) + "|"
     rows = [
         ("success rate", "success_rate", 3, True),
         ("success rate ignoring collisions", "success_rate_ignoring_collisions", 3, True),
@@ -251,20 +304,25 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
         ("IoU (the reference's formula)", "iou_reference", 2, False),
         ("set IoU", "iou_set", 2, False),
     ]
+    if predicted:
+        rows = [r for r in rows if r[1] != "iou_reference"]
+        rows[-1] = ("set IoU (predicted human's objects vs the task's)", "iou_set", 2, False)
     how = "all segments of a mode in lockstep" if summary["batched"] else "one segment at a time"
     invocations = summary.get("invocations", 1)
     if invocations > 1:
         how += f", summed over {invocations} resumed invocations"
+    runs = (f" x {len(config.prediction.seeds)} prediction seeds = {summary.get('n_runs')} runs per mode"
+            if predicted else "")
     lines = [f"# {config.name}", "",
-             f"{summary['n_segments']} segments; device: {summary['device']}; wall time {summary['wall_s']:.1f} s "
-             f"({how}).", "",
+             f"{summary['n_segments']} segments{runs}; device: {summary['device']}; wall time "
+             f"{summary['wall_s']:.1f} s ({how}).", "",
              head, sep]
     for label, key, digits, percent in rows:
         cells = []
         for m in modes:
             ours = summary["modes"][m].get(key)
-            if m in PAPER_EXPERIMENT_A:
-                cells.append(_fmt(PAPER_EXPERIMENT_A[m].get(key), digits, percent))
+            if m in paper:
+                cells.append(_fmt(paper[m].get(key), digits, percent))
             cells.append(_fmt(ours, digits, percent))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     loose = [("success rate", "success_rate", 3, True), ("task time reduction", "task_time_reduction", 3, False),
@@ -274,8 +332,8 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
     for label, key, digits, percent in loose:
         cells = []
         for m in modes:
-            if m in PAPER_EXPERIMENT_A:
-                cells.append(_fmt(PAPER_EXPERIMENT_A[m].get(key), digits, percent))
+            if m in paper:
+                cells.append(_fmt(paper[m].get(key), digits, percent))
             cells.append(_fmt(summary["modes"][m]["ignoring_collisions"][key], digits, percent))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", "Failures by kind:", ""]
@@ -292,16 +350,33 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
         x = summary["modes"][m]["searches"]
         lines.append(f"- {m}: {x['total']} symbolic searches, the largest with {x['largest_count']} tie-shortest "
                      f"skeletons; {x['capped']} capped at planner.max_skeletons = {config.planner.max_skeletons}")
+    if predicted:
+        lines += ["", "The predictions (the same for every mode of a run):", ""]
+        for m in modes[:1]:
+            p = summary["modes"][m].get("prediction") or {}
+            if p:
+                lines.append(
+                    f"- predicted task plans that reach the goal: {_fmt(p['plan_solved_rate'], 3, True)}; pelvis error "
+                    f"predicted vs actual (mean over the steps where both exist): {_fmt(p['position_error_mean_m'])} m; "
+                    f"objects the predicted human carries: {_fmt(p['objects_predicted'], 2)}, of them carried by the "
+                    f"actual human too: {_fmt(p['objects_right'], 2)}; actual human's objects the prediction missed: "
+                    f"{_fmt(p['objects_missed'], 2)}; predicted human present {_fmt(p['steps_predicted'], 1)} steps vs "
+                    f"actual {_fmt(p['steps_actual'], 1)}; rollout time {_fmt(p['seconds'], 2)} s per run")
     stages = summary["stages"]["seconds"]
     lines += ["", "Wall time by stage (s): " + ", ".join(f"{k} {v:.1f}" for k, v in stages.items()), "",
               "Definitions: success = the deduced final state is a goal state, no collision with furniture, chairs "
               "or the true human, no timeout; task time reduction = completion / the human's original segment "
               "duration in 120 Hz frames (successful runs); path ratio = path length / the "
               f"{config.reference_mode} path on segments where both succeed; replans = symbolic searches per "
-              "successful run, the first included; IoU (the reference's formula) = mean of min(k, n) / n "
-              f"(k = {config.human.carries_kept} carries kept by the human, n carries of the segment) over every "
-              f"segment of {', '.join(config.tasks)} before the {config.min_carries}-{config.max_carries} carry filter; set IoU = |human objects ∩ task objects| / |union| "
-              "per evaluated segment.", ""]
+              "successful run, the first included; " + (
+                  "set IoU = |objects the predicted human carries ∩ task objects| / |union| per run; the planner is "
+                  "told the predicted human (cut after its "
+                  f"{config.prediction.carries_kept} predicted carries), the executor checks the recorded human "
+                  f"(cut after its {config.human.carries_kept} recorded carries)." if predicted else
+                  "IoU (the reference's formula) = mean of min(k, n) / n "
+                  f"(k = {config.human.carries_kept} carries kept by the human, n carries of the segment) over every "
+                  f"segment of {', '.join(config.tasks)} before the {config.min_carries}-{config.max_carries} carry "
+                  "filter; set IoU = |human objects ∩ task objects| / |union| per evaluated segment."), ""]
     for name in figures:
         lines += [f"![{name}]({name})", ""]
     return "\n".join(lines)
@@ -322,6 +397,10 @@ def write_report(out: Path, records: Sequence[dict], summary: dict, config: Expe
         of_segment = {r["mode"]: r for r in records if segment_key(r) == keys[index]}
         figure_paths(of_segment, modes, out / "figures" / "paths.png")
         figures.append("figures/paths.png")
+        if config.prediction.enabled:
+            shown = config.report.animation_mode or modes[-1]
+            figure_prediction_paths(records, shown, out / "figures" / "prediction_paths.png")
+            figures.append("figures/prediction_paths.png")
         if config.report.animation:
             mode = config.report.animation_mode or modes[-1]
             if mode in of_segment:

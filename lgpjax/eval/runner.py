@@ -14,6 +14,12 @@ Outputs in ``DIR``:
 With ``resume`` the runs already in ``segments.jsonl`` are skipped (the settings must be
 those of ``config.json``); without it an existing ``segments.jsonl`` with results is an
 error, never overwritten.
+
+With ``prediction.enabled`` (Experiment B, :mod:`lgpjax.eval.prediction`) every selected
+segment runs once per prediction seed (a run is identified by its segment and its seed):
+the planner is told the predictor's rollout, the executor checks the recorded human. The
+predictions of the runs still to do are made before the first mode runs (stage
+``prediction``).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from lgpjax.errors import ConfigError
 from lgpjax.eval.config import ExperimentConfig
 from lgpjax.eval.metrics import segment_key, summarize
 from lgpjax.fileio import OutputPathError, atomic_write_text, check_output_path, make_output_dir
+from lgpjax.lgp.dynamic import ground_truth_forecaster
 from lgpjax.lgp.lockstep import ShapeBucket, Timers, run_lockstep
 from lgpjax.lgp.task import SegmentTask
 
@@ -85,7 +92,18 @@ def load_tasks(config: ExperimentConfig, data_dir: str | Path | None = None, lim
     """``(tasks, reference carry counts, data directory)`` of the experiment.
 
     The carry counts are those of every stretch of the selected tasks before the carry
-    filter (the reference's IoU population).
+    filter (the reference's IoU population). With ``prediction.enabled``: one task per
+    selected segment and seed (:func:`load_runs` also gives what the predictor needs).
+    """
+    tasks, counts, directory, _ = load_runs(config, data_dir, limit)
+    return tasks, counts, directory
+
+
+def load_runs(config: ExperimentConfig, data_dir: str | Path | None = None, limit: int | None = None,
+              ) -> tuple[list[SegmentTask], list[int], Path, dict[str, tuple]]:
+    """:func:`load_tasks` plus, for Experiment B, ``task name -> (recording, segment, seed)``.
+
+    ``limit`` keeps the first ``limit`` segments (each with all its seeds).
     """
     from lgpjax.data.cache import resolve_data_dir
     from lgpjax.data.loader import load_dataset
@@ -97,12 +115,27 @@ def load_tasks(config: ExperimentConfig, data_dir: str | Path | None = None, lim
     dataset = load_dataset(directory)
     segments = find_dataset_segments(dataset, tasks=config.tasks, min_carries=config.min_carries,
                                      max_carries=config.max_carries)
+    prediction = config.prediction
+    if prediction.enabled:
+        from lgpjax.eval.prediction import held_out_recordings, select_segments
+
+        segments = select_segments(segments, prediction, held_out_recordings(config, list(dataset)))
     if limit is not None:
         segments = segments[:limit]
     counts = [s.n_carries for name in dataset for s in task_stretches(dataset[name]) if s.task in config.tasks]
     domain = load_domain(config.domain_path())
     tasks = [ground_truth_task(domain, dataset[s.recording], s, config.human) for s in segments]
-    return tasks, counts, directory
+    if not prediction.enabled:
+        return tasks, counts, directory, {}
+    from lgpjax.eval.prediction import run_task
+
+    runs, sources = [], {}
+    for task, segment in zip(tasks, segments):
+        for seed in prediction.seeds:
+            run = run_task(task, seed)
+            runs.append(run)
+            sources[run.name] = (dataset[segment.recording], segment, seed)
+    return runs, [], directory, sources
 
 
 def device_description() -> str:
@@ -127,6 +160,8 @@ def run_experiment(
     log: Callable[[str], None] = print,
     timers: Timers | None = None,
     tasks: list[SegmentTask] | None = None,
+    sources: dict[str, tuple] | None = None,
+    model=None,
 ) -> dict:
     """Run the experiment into ``out_dir`` (module docstring); returns the summary.
 
@@ -144,6 +179,9 @@ def run_experiment(
       timers: stage timers to add to (a fresh one otherwise).
       tasks: the tasks to run instead of the config's segments (scripted scenarios); the
         IoU population is then their object counts.
+      sources: with ``tasks`` and ``prediction.enabled``: task name -> ``(recording,
+        segment, seed)`` of the predictor's rollout (:func:`load_runs`).
+      model: the trained predictor (default: :func:`lgpjax.eval.prediction.load_model`).
     """
     if limit is not None and limit < 1:
         raise ConfigError(f"--limit must be >= 1, got {limit}")
@@ -169,16 +207,25 @@ def run_experiment(
     wall_start = time.perf_counter()
     with timers.stage("data"):
         if tasks is None:
-            tasks, counts, directory = load_tasks(config, data_dir, limit)
+            tasks, counts, directory, sources = load_runs(config, data_dir, limit)
         else:
             tasks = list(tasks)[:limit] if limit is not None else list(tasks)
             counts, directory = [len(t.objects) for t in tasks], Path("<given tasks>")
+            if config.prediction.enabled:
+                counts = []
+                missing = [t.name for t in tasks if t.name not in (sources or {})]
+                if missing:
+                    raise ConfigError(f"prediction.enabled: no predictor input (recording, segment, seed) for "
+                                      f"the tasks {missing[:3]}")
     make_output_dir(out)
     atomic_write_text(previous, json.dumps(settings, indent=1) + "\n")
     done = {(segment_key(r), r["mode"]) for r in read_records(results)} if resume else set()
-    log(f"data: {directory} ({len(tasks)} segments); modes: {', '.join(m.name for m in config.modes)}; "
-        f"{len(done)} runs already in {results}")
+    log(f"data: {directory} ({len(tasks)} {'runs' if config.prediction.enabled else 'segments'}); modes: "
+        f"{', '.join(m.name for m in config.modes)}; {len(done)} runs already in {results}")
     total = sum(1 for m in config.modes for t in tasks if (_task_key(t), m.name) not in done)
+    forecaster, extend = ground_truth_forecaster, None
+    if config.prediction.enabled and total:
+        forecaster, extend = _predicted_humans(config, tasks, done, sources, model, timers, log)
     bar = _progress(total, progress)
     shared = ShapeBucket()  # one padded NLP shape for every mode and group: the solver compiles once for all
     try:
@@ -188,6 +235,8 @@ def run_experiment(
                 continue
 
             def finished(record: dict) -> None:
+                if extend is not None:
+                    record.update(extend(record))
                 append_record(results, record)
                 _write_times(out / TIMES_FILE, previous_times, time.perf_counter() - wall_start, timers)
                 bar.update(1)
@@ -195,8 +244,8 @@ def run_experiment(
 
             groups = [pending] if batched else [[t] for t in pending]
             for group in groups:
-                run_lockstep(group, mode, config.planner, config.executor, on_finish=finished, timers=timers,
-                             bucket=shared)
+                run_lockstep(group, mode, config.planner, config.executor, forecaster=forecaster, on_finish=finished,
+                             timers=timers, bucket=shared)
     finally:
         bar.close()
     keys = {_task_key(t) for t in tasks}
@@ -205,7 +254,9 @@ def run_experiment(
     totals = _write_times(out / TIMES_FILE, previous_times, wall, timers)
     summary = {
         "name": config.name,
-        "n_segments": len(tasks),
+        "n_segments": len({k[:-1] if "run_seed" in t.segment else k for t in tasks for k in [_task_key(t)]}),
+        "n_runs": len(keys),
+        "prediction": config.prediction.enabled,
         "modes": summarize(records, [m.name for m in config.modes], config.reference_mode,
                            reference_carry_counts=counts, carries_kept=config.human.carries_kept),
         "wall_s": totals["wall_s"],
@@ -261,10 +312,27 @@ def _data_input(config: ExperimentConfig, data_dir: str | Path | None) -> Path:
 
 
 def _task_key(task: SegmentTask) -> tuple:
-    seg = task.segment
-    if "recording" in seg:
-        return (seg["recording"], int(seg["start"]), int(seg["end"]))
-    return (task.name,)
+    """The key of ``task``'s records (:func:`lgpjax.eval.metrics.segment_key`)."""
+    return segment_key({"segment": task.segment or {"name": task.name}, "task": task.name})
+
+
+def _predicted_humans(config: ExperimentConfig, tasks: list[SegmentTask], done: set, sources: dict[str, tuple] | None,
+                      model, timers: Timers, log: Callable[[str], None]):
+    """``(forecaster, record extension)`` of Experiment B: the prediction of every run still to do."""
+    from lgpjax.eval.prediction import PREDICTION_STAGE, load_model, predict_runs
+
+    pending = [t for t in tasks if any((_task_key(t), m.name) not in done for m in config.modes)]
+    timers.seconds.setdefault(PREDICTION_STAGE, 0.0)
+    with timers.stage(PREDICTION_STAGE):
+        model = model if model is not None else load_model(config, log)
+        humans = predict_runs(model, sources or {}, pending, config.prediction.carries_kept)
+    log(f"predicted the human of {len(pending)} runs in {timers.seconds[PREDICTION_STAGE]:.1f} s")
+    by_name = {t.name: t for t in pending}
+
+    def extend(record: dict) -> dict:
+        return humans.record_fields(by_name[record["task"]], record)
+
+    return humans.forecaster, extend
 
 
 class _NoBar:
