@@ -27,6 +27,8 @@ and saves ``bench/results/nlp_<subcommand>_<date>.json`` with the exact command 
   (``--shift`` steps later, warm-started from the shifted solution).
 * ``ipopt-sample``: IPOPT verdicts on the first ``--n`` problems of the ``gpu`` instance
   set, saved for the ``gpu`` run (which has no CasADi) to compare against.
+* ``dtype``: float32 against float64 (the baseline) on ``--n`` NLPs of T = 450 per human-disc
+  kind: feasibility verdicts, cost gaps, Newton steps.
 * ``gpu``: ``--n`` NLPs of T = 450 per configuration ``dtype:block_size:linear_solver[:compact]``
   (one :func:`lgpjax.nlp.solver.solve_device` call, or with ``compact`` :func:`~lgpjax.nlp.solver.solve`,
   which compacts finished problems on the device); compile time, median time, NLPs/s,
@@ -323,6 +325,43 @@ def replace_init(problem):
     return replace(problem, init=None, init_multipliers=None)
 
 
+# -- dtype ---------------------------------------------------------------------------------------
+
+
+def run_dtype(args) -> dict:
+    """float32 against float64 (the baseline, same run) on ``--n`` NLPs of T = 450 per human-disc kind."""
+    from lgpjax.lgp.instances import single_benchmark_problem
+    from lgpjax.nlp import SolverOptions
+    from lgpjax.nlp.solver import solve_problems
+
+    hw = hardware()
+    _print_hardware(hw)
+    rows = {}
+    for kind in _kinds(args.humans):
+        problems = [single_benchmark_problem(args.seed + k, (kind,)) for k in range(args.n)]
+        out = {}
+        for dtype in ("float64", "float32"):
+            start = time.perf_counter()
+            out[dtype] = solve_problems(problems, SolverOptions(dtype=dtype))
+            out[dtype + "_s"] = time.perf_counter() - start
+        a, b = out["float64"], out["float32"]
+        gaps = [(y.cost - x.cost) / abs(x.cost) for x, y in zip(a, b) if x.feasible and y.feasible]
+        row = {"n": args.n, "feasible_float64": sum(x.feasible for x in a), "feasible_float32": sum(y.feasible for y in b),
+               "float32_infeasible_where_float64_feasible": sum(x.feasible and not y.feasible for x, y in zip(a, b)),
+               "cost_gap_median": float(np.median(gaps)) if gaps else None,
+               "cost_gap_max_abs": float(np.max(np.abs(gaps))) if gaps else None,
+               "steps_median_float64": float(np.median([x.iterations for x in a])),
+               "steps_median_float32": float(np.median([y.iterations for y in b])),
+               "max_violation_float32": float(max(y.max_violation for y in b)),
+               "wall_s_float64_first_call": out["float64_s"], "wall_s_float32_first_call": out["float32_s"]}
+        rows[kind] = row
+        print(f"  {kind:>7}: feasible f64 {row['feasible_float64']}/{args.n}, f32 {row['feasible_float32']}/{args.n} "
+              f"(f32 infeasible where f64 feasible: {row['float32_infeasible_where_float64_feasible']}); cost gap "
+              f"median {row['cost_gap_median']:+.2e}, max |gap| {row['cost_gap_max_abs']:.2e}; Newton steps median "
+              f"{row['steps_median_float64']:.0f} vs {row['steps_median_float32']:.0f}")
+    return save("dtype", {"hardware": hw, "seed": args.seed, "rows": rows})
+
+
 # -- gpu -----------------------------------------------------------------------------------------
 
 
@@ -411,8 +450,8 @@ def run_gpu(args) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    commands = {name: sub.add_parser(name) for name in ("single", "batch", "cli", "compile", "warm", "ipopt-sample", "gpu")}
-    defaults_n = {"single": 1, "batch": 64, "cli": 64, "compile": 64, "warm": 16, "ipopt-sample": 32, "gpu": 4096}
+    commands = {name: sub.add_parser(name) for name in ("single", "batch", "cli", "compile", "warm", "ipopt-sample", "dtype", "gpu")}
+    defaults_n = {"single": 1, "batch": 64, "cli": 64, "compile": 64, "warm": 16, "ipopt-sample": 32, "dtype": 12, "gpu": 4096}
     for name, p in commands.items():
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--n", type=int, default=defaults_n[name])
@@ -427,7 +466,7 @@ def main(argv=None) -> int:
     commands["gpu"].add_argument("--distinct", type=int, default=1024, help="distinct instances (tiled to --n)")
     args = parser.parse_args(argv)
     run = {"single": run_single, "batch": run_batch, "cli": run_cli, "compile": run_compile, "warm": run_warm,
-           "ipopt-sample": run_ipopt_sample, "gpu": run_gpu}[args.command]
+           "ipopt-sample": run_ipopt_sample, "dtype": run_dtype, "gpu": run_gpu}[args.command]
     run(args)
     return 0
 

@@ -45,6 +45,7 @@ planner:
     search_starts: 1      # initialisations of a candidate's first solve in a search (its straight initial path)
     retry_starts: 4       # a candidate infeasible from one start is solved again from 4 (+ 3 lateral detours) before the next one
     reopt_starts: 1       # initialisations per re-solve of the running skeleton (warm-started from the last solution)
+    devices: null         # split every NLP batch over this many devices (the GPUs of a host); null: one device
 
 # --- execution and checks
 executor:

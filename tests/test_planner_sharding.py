@@ -69,3 +69,13 @@ def test_more_devices_than_the_process_has_is_a_clear_error():
 
     with pytest.raises(ConfigError, match="devices=4096"):
         device_mesh(NLPSettings(devices=4096))
+
+
+def test_eval_refuses_more_devices_than_the_process_has_before_any_work(tmp_path, capsys):
+    from lgpjax.cli import main
+    from lgpjax.paths import configs_dir
+
+    out = tmp_path / "out"
+    assert main(["eval", "--config", str(configs_dir() / "experiment_gt.yaml"), "--out", str(out),
+                 "--devices", "4096"]) == 2
+    assert "devices=4096" in capsys.readouterr().err and not out.exists()

@@ -25,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--limit", type=int, default=None, help="only the first N segments")
     parser.add_argument("--data-dir", default=None,
                         help="MoGaze-format directory (default: the config's, $LGPJAX_DATA_DIR or the synthetic data)")
+    parser.add_argument("--devices", type=int, default=None,
+                        help="split every NLP batch over the first K devices (GPUs; host CPUs with "
+                             "XLA_FLAGS=--xla_force_host_platform_device_count=K); default: the config's planner.nlp.devices")
     parser.add_argument("--unbatched", action="store_true", help="run one segment at a time (the batching baseline)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
@@ -35,6 +38,14 @@ def run(args: argparse.Namespace) -> int:
     from lgpjax.eval.runner import run_experiment
 
     config = load_experiment_config(args.config) if args.config else ExperimentConfig()
+    if args.devices is not None:
+        from dataclasses import replace
+
+        from lgpjax.lgp.nlp_calls import device_mesh
+
+        nlp = replace(config.planner.nlp, devices=args.devices)
+        device_mesh(nlp)  # more devices than the process sees: a clear error before any work
+        config = replace(config, planner=replace(config.planner, nlp=nlp))
     summary = run_experiment(
         config, args.out, resume=args.resume, limit=args.limit, data_dir=args.data_dir, config_path=args.config,
         batched=not args.unbatched, progress=not args.no_progress,

@@ -75,6 +75,10 @@ class PredictionConfig:
       carries_kept: the predicted human is cut after the end of its ``carries_kept``-th
         predicted carry, as the actual human is after its ``human.carries_kept``-th recorded
         one (None: the whole predicted rollout).
+      observe_current: at every planning moment the robot also sees the actual human *now*:
+        step 0 of the forecast is the actual human's position and its carried objects, the
+        later steps stay the prediction's (False: the prediction alone, made at the segment
+        start).
     """
 
     enabled: bool = False
@@ -84,6 +88,7 @@ class PredictionConfig:
     segments: Literal["spread", "held_out", "all"] = "spread"
     count: int = 8
     carries_kept: int | None = 3
+    observe_current: bool = False
 
     def __post_init__(self) -> None:
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):

@@ -314,8 +314,8 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
     runs = (f" x {len(config.prediction.seeds)} prediction seeds = {summary.get('n_runs')} runs per mode"
             if predicted else "")
     lines = [f"# {config.name}", "",
-             f"{summary['n_segments']} segments{runs}; device: {summary['device']}; wall time "
-             f"{summary['wall_s']:.1f} s ({how}).", "",
+             (f"{summary['n_segments']} segments{runs}; device: {summary['device']}; wall time "
+              f"{summary['wall_s']:.1f} s ({how})."), "",
              head, sep]
     for label, key, digits, percent in rows:
         cells = []

@@ -325,7 +325,8 @@ def _predicted_humans(config: ExperimentConfig, tasks: list[SegmentTask], done: 
     timers.seconds.setdefault(PREDICTION_STAGE, 0.0)
     with timers.stage(PREDICTION_STAGE):
         model = model if model is not None else load_model(config, log)
-        humans = predict_runs(model, sources or {}, pending, config.prediction.carries_kept)
+        humans = predict_runs(model, sources or {}, pending, config.prediction.carries_kept,
+                              config.prediction.observe_current)
     log(f"predicted the human of {len(pending)} runs in {timers.seconds[PREDICTION_STAGE]:.1f} s")
     by_name = {t.name: t for t in pending}
 
