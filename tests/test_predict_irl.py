@@ -142,8 +142,10 @@ def test_maxent_irl_reaches_a_stationary_point_at_least_as_likely_as_the_true_re
             states[n, t], actions[n, t] = s, a
             s = int(succ[s, a])
     theta = maxent_irl(succ, F, states, H, action_mask=mask, steps=600, learning_rate=0.1, dtype=jnp.float64)
-    ll = lambda th: float(demo_log_likelihood(jnp.asarray(th), jnp.asarray(succ), jnp.asarray(F),
-                                              jnp.asarray(states), jnp.asarray(actions), H, jnp.asarray(mask)))
+    def ll(th):
+        return float(demo_log_likelihood(jnp.asarray(th), jnp.asarray(succ), jnp.asarray(F),
+                                         jnp.asarray(states), jnp.asarray(actions), H, jnp.asarray(mask)))
+
     assert ll(theta) >= ll(true) - 1e-6  # the maximum-likelihood estimate
     assert ll(theta) > ll(np.zeros(K)) + 10.0
     problem = IRLProblem(succ[None], F[None], states[None], H, mask[None])

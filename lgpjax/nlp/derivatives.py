@@ -205,11 +205,37 @@ def soft_distance_online(px: Array, py: Array, planes: DiscPlanes, gamma: Array)
     return SoftDistance(d, gx, gy, hxx, hxy, hyy)
 
 
+def soft_distance_value_online(px: Array, py: Array, planes: DiscPlanes, gamma: Array) -> SoftDistance:
+    """The soft-min distance ``d = -(m + log s) / gamma`` alone, by the running maximum ``m`` and sum
+    ``s`` of :func:`soft_distance_online` (the same recurrences, so the same ``d``), without the
+    derivative sums: what a line-search candidate needs."""
+    zero = jnp.zeros(jnp.broadcast_shapes(px.shape, planes.steps.shape), px.dtype)
+    m = zero - jnp.inf
+    s = zero
+    for i in range(planes.count):
+        cx, cy = planes.center(i)
+        dx, dy = px - cx, py - cy
+        sq = dx * dx + dy * dy
+        pos = sq > 0
+        rs = jax.lax.rsqrt(jnp.where(pos, sq, 1.0))
+        norm = jnp.where(pos, sq * rs, 0.0)
+        z = jnp.where(planes.present(i), -gamma * (norm - planes.reach[i]), -jnp.inf)
+        m_new = jnp.maximum(m, z)
+        shift = jnp.where(jnp.isfinite(m_new), m_new, 0.0)
+        s = s * jnp.exp(m - shift) + jnp.exp(z - shift)
+        m = m_new
+    any_ = planes.any_present
+    return SoftDistance(jnp.where(any_, -(jnp.where(any_, m, 0.0) + jnp.log(jnp.where(any_, s, 1.0))) / gamma,
+                                  terms.FAR))
+
+
 def soft_distance(px: Array, py: Array, planes: DiscPlanes, gamma: Array, derivatives: bool = False,
                   method: str = "online") -> SoftDistance:
     """Soft-min distance (and derivatives) at points ``[..., S + 1]``: ``method`` ``"online"`` or ``"planes"``."""
-    if method == "online" and derivatives:
-        return soft_distance_online(px, py, planes, gamma)
+    if method == "online":
+        if derivatives:
+            return soft_distance_online(px, py, planes, gamma)
+        return soft_distance_value_online(px, py, planes, gamma)
     return soft_distance_soa(px, py, planes, gamma, derivatives)
 
 

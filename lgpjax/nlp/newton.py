@@ -9,9 +9,10 @@ damped Newton steps ``(H + damping diag(H)) dx = -grad m`` with the banded Hessi
 of :mod:`lgpjax.nlp.derivatives`.
 
 The state carries the geometry of its iterate (soft-min distances and their derivatives:
-the expensive part), so a step costs one disc pass: the candidate ``x + a dx`` is
-evaluated with derivatives, and once accepted its geometry serves the next step.
-Line search: backtracking from ``a = 1`` by halves (at most ``line_search_steps``
+the expensive part), so a step costs one disc pass with derivatives: the candidates
+``x + a dx`` are evaluated with distance values only (a batch-wide line search may try
+several for all its problems while one of them still fails), the accepted one then with
+derivatives, and that geometry serves the next step. Line search: backtracking from ``a = 1`` by halves (at most ``line_search_steps``
 candidates) until the Armijo test ``m(x + a dx) <= m(x) + 1e-4 a grad.dx`` passes; a batch
 runs another halving only while some running problem still fails. The damping falls
 after a full step and rises after a short or rejected one.
@@ -136,24 +137,39 @@ class _Search(NamedTuple):
     alpha: Array  # [N] current step length
     found: Array  # [N] bool, Armijo met
     x: Array  # [N, S, 2] accepted candidate (or the iterate)
-    geom: derivatives.Geometry  # its geometry
     merit: Array  # [N] its merit
 
 
+class _Accepted(NamedTuple):
+    """The line search's result: the accepted candidate with its geometry (with derivatives)."""
+
+    alpha: Array  # [N]
+    found: Array  # [N] bool
+    x: Array  # [N, S, 2]
+    geom: derivatives.Geometry
+    merit: Array  # [N]
+
+
 def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, static: SolverStatic):
+    """``x + alpha dx`` and its merit, from distances without derivatives (a rejected candidate needs none)."""
+    low = jnp.float32 if static.distance_dtype == "float32" else None
+
     def one(s, p, d, a):
         x = s.x + a * d
-        geom = geometry_of(x, p, static)
-        return x, geom, derivatives.merit_value(x, geom, multipliers(s), p, derivatives.disc_planes(p))
+        planes = derivatives.disc_planes(p)
+        geom = derivatives.geometry(x, p, planes, derivatives=False, method=static.distance_method, dtype=low)
+        return x, derivatives.merit_value(x, geom, multipliers(s), p, planes)
 
     return per_problem(static, one, st, batch, dx, alpha)
 
 
-def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic) -> _Search:
+def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic) -> _Accepted:
     """Backtracking by halves from the full step (module docstring), for every running problem of the batch.
 
     One ``while_loop`` evaluates the candidates (the full step first, then halves for the
-    problems that still fail), so the candidate evaluation is compiled once.
+    problems that still fail) with distance values only, so the candidate evaluation is
+    compiled once and a rejected candidate costs no derivatives; the geometry with
+    derivatives is computed once, at the accepted candidate, and its merit is taken from it.
     """
     running = ~st.done & ~st.inner_done
 
@@ -165,14 +181,21 @@ def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, s
 
     def body(c):
         alpha = jnp.where(c.found | (c.k == 0), c.alpha, 0.5 * c.alpha)
-        x, geom, merit = _candidate(st, batch, dx, alpha, static)
-        new = _Search(c.k + 1, alpha, test(merit, alpha), x, geom, merit)
+        x, merit = _candidate(st, batch, dx, alpha, static)
+        new = _Search(c.k + 1, alpha, test(merit, alpha), x, merit)
         keep = lambda old, nw: jnp.where(c.found.reshape(c.found.shape + (1,) * (old.ndim - 1)), old, nw)  # noqa: E731
         return jax.tree.map(keep, c, new)._replace(k=c.k + 1)
 
     none = jnp.zeros_like(running)
-    init = _Search(jnp.zeros((), jnp.int32), jnp.ones_like(st.merit), none, st.x, st.geom, st.merit)
-    return jax.lax.while_loop(cond, body, init)
+    init = _Search(jnp.zeros((), jnp.int32), jnp.ones_like(st.merit), none, st.x, st.merit)
+    ls = jax.lax.while_loop(cond, body, init)
+
+    def accepted(s, p, x):
+        geom = geometry_of(x, p, static)
+        return geom, derivatives.merit_value(x, geom, multipliers(s), p, derivatives.disc_planes(p))
+
+    geom, merit = per_problem(static, accepted, st, batch, ls.x)
+    return _Accepted(ls.alpha, ls.found, ls.x, geom, jnp.where(ls.found, merit, ls.merit))
 
 
 AUTO_STEPS_WIDTH = 32
