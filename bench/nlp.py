@@ -29,6 +29,8 @@ and saves ``bench/results/nlp_<subcommand>_<date>.json`` with the exact command 
   set, saved for the ``gpu`` run (which has no CasADi) to compare against.
 * ``dtype``: float32 against float64 (the baseline) on ``--n`` NLPs of T = 450 per human-disc
   kind: feasibility verdicts, cost gaps, Newton steps.
+* ``linesearch``: warm solve time and cost gap to IPOPT for ``--steps`` values of
+  ``SolverOptions.line_search_steps`` on ``--n`` mixed NLPs and 24 of T = 450.
 * ``gpu``: ``--n`` NLPs of T = 450 per configuration ``dtype:block_size:linear_solver[:compact]``
   (one :func:`lgpjax.nlp.solver.solve_device` call, or with ``compact`` :func:`~lgpjax.nlp.solver.solve`,
   which compacts finished problems on the device); compile time, median time, NLPs/s,
@@ -362,6 +364,42 @@ def run_dtype(args) -> dict:
     return save("dtype", {"hardware": hw, "seed": args.seed, "rows": rows})
 
 
+# -- line search ---------------------------------------------------------------------------------
+
+
+def run_linesearch(args) -> dict:
+    """Warm solve time and IPOPT agreement for several ``line_search_steps`` (IPOPT one by one, same run)."""
+    from lgpjax.lgp.instances import mixed_batch_problems, single_benchmark_problem
+    from lgpjax.nlp import SolverOptions, solve_problems
+
+    hw = hardware()
+    _print_hardware(hw)
+    kinds = _kinds(args.humans)
+    sets = {f"mixed{args.n}": mixed_batch_problems(args.n, args.seed, kinds),
+            "T450": [single_benchmark_problem(args.seed + k, (kind,)) for k in range(8) for kind in kinds]}
+    rows = {}
+    for name, problems in sets.items():
+        ipopt, ipopt_s, _ = _ipopt(problems)
+        print(f"{name}: {len(problems)} NLPs; IPOPT feasible {sum(s.feasible for s in ipopt)}, summed {ipopt_s:.2f} s")
+        rows[name] = {"n": len(problems), "ipopt_sum_s": ipopt_s, "by_steps": {}}
+        for steps in (int(v) for v in args.steps.split(",")):
+            options = SolverOptions(line_search_steps=steps)
+            sols, _, times = _timed(lambda: solve_problems(problems, options), 1)
+            gaps = np.array([(b.cost - a.cost) / abs(a.cost) for a, b in zip(ipopt, sols) if a.feasible and b.feasible])
+            row = {"warm_s": times[0], "ratio": ipopt_s / times[0], "feasible": sum(s.feasible for s in sols),
+                   "infeasible_where_ipopt_feasible": sum(a.feasible and not b.feasible for a, b in zip(ipopt, sols)),
+                   "newton_steps_median": float(np.median([s.iterations for s in sols])),
+                   "newton_steps_max": int(max(s.iterations for s in sols)),
+                   "gap_median": float(np.median(gaps)), "gap_p95": float(np.percentile(gaps, 95)),
+                   "gap_max": float(gaps.max()), "statuses": _statuses(sols)}
+            rows[name]["by_steps"][steps] = row
+            print(f"  line_search_steps={steps}: warm {row['warm_s']:.2f} s ({row['ratio']:.2f}x IPOPT), feasible "
+                  f"{row['feasible']}, infeasible where IPOPT feasible {row['infeasible_where_ipopt_feasible']}, steps "
+                  f"median {row['newton_steps_median']:.0f} max {row['newton_steps_max']}, gap median "
+                  f"{100 * row['gap_median']:+.3f} % p95 {100 * row['gap_p95']:+.3f} % max {100 * row['gap_max']:+.2f} %")
+    return save("linesearch", {"hardware": hw, "seed": args.seed, "humans": args.humans, "rows": rows})
+
+
 # -- gpu -----------------------------------------------------------------------------------------
 
 
@@ -450,8 +488,8 @@ def run_gpu(args) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    commands = {name: sub.add_parser(name) for name in ("single", "batch", "cli", "compile", "warm", "ipopt-sample", "dtype", "gpu")}
-    defaults_n = {"single": 1, "batch": 64, "cli": 64, "compile": 64, "warm": 16, "ipopt-sample": 32, "dtype": 12, "gpu": 4096}
+    commands = {name: sub.add_parser(name) for name in ("single", "batch", "cli", "compile", "warm", "ipopt-sample", "dtype", "linesearch", "gpu")}
+    defaults_n = {"single": 1, "batch": 64, "cli": 64, "compile": 64, "warm": 16, "ipopt-sample": 32, "dtype": 12, "linesearch": 64, "gpu": 4096}
     for name, p in commands.items():
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--n", type=int, default=defaults_n[name])
@@ -460,13 +498,15 @@ def main(argv=None) -> int:
         p.add_argument("--starts", type=int, default=1)
     commands["single"].add_argument("--ipopt-repeats", type=int, default=5)
     commands["warm"].add_argument("--shift", type=int, default=10)
+    commands["linesearch"].add_argument("--steps", default="6,3,2", help="comma-separated line_search_steps values")
     commands["gpu"].add_argument("--configs", default="float32:2:kernel:compact,float64:2:kernel:compact",
                                  help="comma-separated dtype:block_size:linear_solver[:compact] (compact: "
                                       "solve with compaction of finished problems; else one solve_device call)")
     commands["gpu"].add_argument("--distinct", type=int, default=1024, help="distinct instances (tiled to --n)")
     args = parser.parse_args(argv)
     run = {"single": run_single, "batch": run_batch, "cli": run_cli, "compile": run_compile, "warm": run_warm,
-           "ipopt-sample": run_ipopt_sample, "dtype": run_dtype, "gpu": run_gpu}[args.command]
+           "ipopt-sample": run_ipopt_sample, "dtype": run_dtype, "linesearch": run_linesearch,
+           "gpu": run_gpu}[args.command]
     run(args)
     return 0
 
