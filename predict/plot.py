@@ -2,24 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-import numpy as np
-
+from lgpjax.data.plot import LOCATION_COLORS, footprint, frame_room
 from lgpjax.data.records import Recording
 from lgpjax.data.segments import TaskSegment
 from lgpjax.data.timelines import pelvis_xy, sample_frames
 from lgpjax.scene import Scene
-
-LOCATION_COLORS = {"table": "#8c564b", "small_shelf": "#7f7f7f", "big_shelf": "#bcbd22"}
-
-
-def _footprint(center, yaw: float, size) -> np.ndarray:
-    w, d = size
-    corners = np.array([[w, d], [-w, d], [-w, -d], [w, -d], [w, d]]) / 2
-    c, s = math.cos(yaw), math.sin(yaw)
-    return corners @ np.array([[c, s], [-s, c]]) + np.asarray(center)
 
 
 def plot_prediction(recording: Recording, segment: TaskSegment, scene: Scene, predictions: list, out: str | Path) -> Path:
@@ -34,7 +23,7 @@ def plot_prediction(recording: Recording, segment: TaskSegment, scene: Scene, pr
     ax = fig.add_subplot(1, 1, 1)
     for loc in scene.locations:
         color = LOCATION_COLORS.get(loc.name, "k")
-        poly = _footprint(loc.center, loc.yaw, loc.spec.footprint)
+        poly = footprint(loc.center, loc.yaw, loc.spec.footprint)
         ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.6)
         ax.add_patch(Circle(loc.center, loc.area_radius, fill=False, linestyle="--", color=color))
         ax.text(loc.center[0], loc.center[1] - loc.area_radius - 0.15, loc.name, ha="center", fontsize=9, color=color)
@@ -53,14 +42,7 @@ def plot_prediction(recording: Recording, segment: TaskSegment, scene: Scene, pr
             ax.plot(*p.positions[c.start], "o", color=color, markersize=5)
             ax.plot(*p.positions[c.end], "s", color=color, markersize=5)
     ax.plot(*actual[0], marker="^", color="k", markersize=10)
-    ax.set_aspect("equal")
-    h = scene.half_extent
-    ax.set_xlim(-h, h)
-    ax.set_ylim(-h, h)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=7)
+    frame_room(ax, scene, legend_size=7)
     ax.set_title(f"{recording.name} frames {segment.start}-{segment.end} ({segment.task}): pelvis paths\n"
                  "grasp o, release []")
     out = Path(out)

@@ -30,7 +30,8 @@ def _object_color(name: str) -> str:
     return "#ff7f0e" if name == "jug" else "#9467bd"
 
 
-def _rect(center, yaw: float, size) -> np.ndarray:
+def footprint(center, yaw: float, size) -> np.ndarray:
+    """``[5, 2]``: the closed outline of a ``size = (w, d)`` rectangle centred at ``center``, turned by ``yaw``."""
     w, d = size
     corners = np.array([[w, d], [-w, d], [-w, -d], [w, -d], [w, d]]) / 2
     c, s = math.cos(yaw), math.sin(yaw)
@@ -48,6 +49,18 @@ def carried_stretches(recording: Recording, frames: tuple[int, int]) -> list[tup
             continue
         out.append((max(s, a), min(e, b), label))
     return out
+
+
+def frame_room(ax, scene, legend_size: int = 8) -> None:
+    """Equal axes over the whole room (``scene.half_extent`` each way), metres, a grid and the legend."""
+    ax.set_aspect("equal")
+    h = scene.half_extent
+    ax.set_xlim(-h, h)
+    ax.set_ylim(-h, h)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=legend_size)
 
 
 def plot_recording(recording: Recording, out: Path, frames: tuple[int, int] | None = None) -> None:
@@ -81,7 +94,7 @@ def plot_recording(recording: Recording, out: Path, frames: tuple[int, int] | No
     ax = fig.add_subplot(1, 1, 1)
     for loc in scene.locations:
         color = LOCATION_COLORS.get(loc.name, "k")
-        poly = _rect(loc.center, loc.yaw, loc.spec.footprint)
+        poly = footprint(loc.center, loc.yaw, loc.spec.footprint)
         ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.6, zorder=2)
         for radius, style in ((loc.obstacle_radius, "-"), (loc.area_radius, "--"), (loc.limit_radius, ":")):
             ax.add_patch(_circle(loc.center, radius, color, style))
@@ -115,14 +128,7 @@ def plot_recording(recording: Recording, out: Path, frames: tuple[int, int] | No
         ax.plot(*path[-1], marker="s", color=color, markersize=7, markeredgecolor="k", zorder=5)
         ax.annotate(label, path[-1], textcoords="offset points", xytext=(4, 4), fontsize=7, color=color, zorder=7)
 
-    ax.set_aspect("equal")
-    h = scene.half_extent
-    ax.set_xlim(-h, h)
-    ax.set_ylim(-h, h)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    frame_room(ax, scene, legend_size=8)
     rate = recording.frame_rate
     ax.set_title(
         f"{recording.name}: frames {a}-{b} ({(b - a) / rate:.1f} s), {len(stretches)} carried objects\n"

@@ -163,6 +163,19 @@ def soft_distance_soa(px: Array, py: Array, planes: DiscPlanes, gamma: Array, de
     return SoftDistance(d, gx, gy, hxx, hxy, hyy)
 
 
+def _disc_exponent(px: Array, py: Array, planes: DiscPlanes, gamma: Array, i: int):
+    """For disc ``i`` at points ``[..., S + 1]``: the offsets ``dx, dy`` from its centre, ``1 / ||.||``
+    (0 at the centre) and the log-sum-exp exponent ``z = -gamma (||.|| - reach)`` (``-inf`` where
+    the disc is absent)."""
+    cx, cy = planes.center(i)
+    dx, dy = px - cx, py - cy
+    sq = dx * dx + dy * dy
+    pos = sq > 0
+    rs = jax.lax.rsqrt(jnp.where(pos, sq, 1.0))
+    norm, inv = jnp.where(pos, sq * rs, 0.0), jnp.where(pos, rs, 0.0)
+    return dx, dy, inv, jnp.where(planes.present(i), -gamma * (norm - planes.reach[i]), -jnp.inf)
+
+
 def soft_distance_online(px: Array, py: Array, planes: DiscPlanes, gamma: Array) -> SoftDistance:
     """:func:`soft_distance_soa` with derivatives in one pass over the discs (an online log-sum-exp).
 
@@ -176,13 +189,7 @@ def soft_distance_online(px: Array, py: Array, planes: DiscPlanes, gamma: Array)
     m = zero - jnp.inf
     s = sx = sy = sxx = sxy = syy = swi = cxx = cxy = cyy = zero
     for i in range(planes.count):
-        cx, cy = planes.center(i)
-        dx, dy = px - cx, py - cy
-        sq = dx * dx + dy * dy
-        pos = sq > 0
-        rs = jax.lax.rsqrt(jnp.where(pos, sq, 1.0))
-        norm, inv = jnp.where(pos, sq * rs, 0.0), jnp.where(pos, rs, 0.0)
-        z = jnp.where(planes.present(i), -gamma * (norm - planes.reach[i]), -jnp.inf)
+        dx, dy, inv, z = _disc_exponent(px, py, planes, gamma, i)
         m_new = jnp.maximum(m, z)
         shift = jnp.where(jnp.isfinite(m_new), m_new, 0.0)
         scale = jnp.exp(m - shift)  # 0 while nothing was present
@@ -213,13 +220,7 @@ def soft_distance_value_online(px: Array, py: Array, planes: DiscPlanes, gamma: 
     m = zero - jnp.inf
     s = zero
     for i in range(planes.count):
-        cx, cy = planes.center(i)
-        dx, dy = px - cx, py - cy
-        sq = dx * dx + dy * dy
-        pos = sq > 0
-        rs = jax.lax.rsqrt(jnp.where(pos, sq, 1.0))
-        norm = jnp.where(pos, sq * rs, 0.0)
-        z = jnp.where(planes.present(i), -gamma * (norm - planes.reach[i]), -jnp.inf)
+        z = _disc_exponent(px, py, planes, gamma, i)[3]
         m_new = jnp.maximum(m, z)
         shift = jnp.where(jnp.isfinite(m_new), m_new, 0.0)
         s = s * jnp.exp(m - shift) + jnp.exp(z - shift)
