@@ -1,6 +1,6 @@
 """The planner's 2-D scene: locations with obstacle, area and limit circles, chairs, agents.
 
-Reference values (DESIGN.md section 3). A location ``L`` is described by three
+The sizes are those of the reference planner's set-table scene. A location ``L`` is described by three
 circles around its centre ``c_L``:
 
 * obstacle circle ``(c_L, r_obs)``: the robot disc must stay outside it;
@@ -33,7 +33,7 @@ CHAIR_RADIUS = 0.25
 
 @dataclass(frozen=True)
 class LocationSpec:
-    """Size constants of one kind of location (DESIGN.md section 3).
+    """Size constants of one kind of location (the reference planner's values).
 
     Attributes:
       body: MoGaze body name of the furniture (``laiva_shelf`` is the big shelf).

@@ -2,7 +2,7 @@
 
 One place that both the loader (``lgpjax.data.loader``) and the generator
 (``lgpjax.data.generator``) read, so that a generated dataset and a real MoGaze
-download are the same thing to the rest of the project (DESIGN.md section 7).
+download are the same thing to the rest of the project.
 
 Per recording ``pN_M`` (120 Hz):
 

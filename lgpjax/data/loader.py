@@ -1,6 +1,6 @@
 """Read a MoGaze directory (a real download or a generated one) into :class:`Recording` objects.
 
-The format (DESIGN.md section 7, checked against the public ``humoro`` reader):
+The MoGaze format (checked against the public ``humoro`` reader):
 
 * ``scene.xml``: a root element whose ``<body id=.. name=..>`` children (each with
   ``<meshfile src=..>`` and ``<color>a r g b</color>``) give the name of every body id.

@@ -1,4 +1,4 @@
-"""The planner's 2-D scene from one frame of a recording (DESIGN.md section 3).
+"""The planner's 2-D scene from one frame of a recording.
 
 Table, ``laiva_shelf`` (big shelf) and ``vesken_shelf`` (small shelf) become
 locations centred at their object-data position at ``frame``, with the yaw of

@@ -1,4 +1,4 @@
-"""The symbolic problem of one data segment (DESIGN.md section 2).
+"""The symbolic problem of one data segment.
 
 * objects of the task = the objects the segment moves;
 * initial ``(on X L)`` from each object's position at the segment start (the

@@ -1,4 +1,4 @@
-"""Symbol deduction: the facts of a geometric snapshot (DESIGN.md section 2).
+"""Symbol deduction: the facts of a geometric snapshot.
 
 With ``c_L`` and ``r_L`` the centre and area radius of location ``L``:
 
@@ -8,7 +8,7 @@ With ``c_L`` and ``r_L`` the centre and area radius of location ``L``:
   (an object outside every area is on no location);
 * ``(agent-carry X)`` for the object the robot holds, ``(agent-free)`` when it holds none;
 * ``(human-carry X)`` for every object the human holds;
-* ``(agent-avoid-human)``, the robot's standing symbol (DESIGN.md section 2), unless disabled.
+* ``(agent-avoid-human)``, the robot's standing symbol, true in every deduced state unless disabled.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 A domain is static host-side data (frozen dataclasses of tuples and strings).
 Atoms are ``Atom(predicate, args)`` where each argument is a parameter
 (``?x``), a constant, or the wildcard ``?*`` (delete effects only: delete every
-grounded fact of the predicate whatever that argument is, DESIGN.md section 1).
+grounded fact of the predicate whatever that argument is).
 Durative actions keep their duration; their ``at start`` / ``at end`` /
 ``over all`` conditions and effects are flattened into one STRIPS action
 (applicability ``pre+ ⊆ s``, ``pre- ∩ s = ∅``; transition ``s' = (s \\ del) ∪ add``).

@@ -1,4 +1,5 @@
-"""Checks from a new state, for replanning (Dynamic LGP, DESIGN.md section 5).
+"""Checks from a new state, for replanning (Dynamic LGP: the running skeleton
+must still reach the goal from the state deduced at a trigger, else a new search starts).
 
 A deduced state may hold facts that the grounded task pruned (e.g. the human now
 carries an object); such states are re-grounded from the same objects and goal
