@@ -134,11 +134,11 @@ def accuracy(jax_solutions, ipopt_solutions) -> dict:
     }
 
 
-def _print_accuracy(acc: dict) -> None:
+def _print_accuracy(acc: dict, ours: str = "jax", reference: str = "IPOPT") -> None:
     if acc["pairs"]:
-        print(f"  accuracy: cost gap to IPOPT median {acc['gap_median_percent']:+.3f}%, p95 {acc['gap_p95_percent']:+.3f}%, "
-              f"max {acc['gap_max_percent']:+.2f}% over {acc['pairs']} pairs; feasible jax {acc['feasible_jax']} / "
-              f"ipopt {acc['feasible_ipopt']}; jax infeasible where IPOPT is feasible: "
+        print(f"  accuracy: cost gap to {reference} median {acc['gap_median_percent']:+.3f}%, p95 {acc['gap_p95_percent']:+.3f}%, "
+              f"max {acc['gap_max_percent']:+.2f}% over {acc['pairs']} pairs; feasible {ours} {acc['feasible_jax']} / "
+              f"{reference} {acc['feasible_ipopt']}; {ours} infeasible where {reference} is feasible: "
               f"{acc['infeasible_where_ipopt_feasible']}; max violation {acc['max_violation_jax']:.1e} m")
 
 
@@ -347,20 +347,14 @@ def run_dtype(args) -> dict:
             out[dtype] = solve_problems(problems, SolverOptions(dtype=dtype))
             out[dtype + "_s"] = time.perf_counter() - start
         a, b = out["float64"], out["float32"]
-        gaps = [(y.cost - x.cost) / abs(x.cost) for x, y in zip(a, b) if x.feasible and y.feasible]
-        row = {"n": args.n, "feasible_float64": sum(x.feasible for x in a), "feasible_float32": sum(y.feasible for y in b),
-               "float32_infeasible_where_float64_feasible": sum(x.feasible and not y.feasible for x, y in zip(a, b)),
-               "cost_gap_median": float(np.median(gaps)) if gaps else None,
-               "cost_gap_max_abs": float(np.max(np.abs(gaps))) if gaps else None,
+        row = {"n": args.n, "float64_as_reference": accuracy(b, a),
                "steps_median_float64": float(np.median([x.iterations for x in a])),
                "steps_median_float32": float(np.median([y.iterations for y in b])),
-               "max_violation_float32": float(max(y.max_violation for y in b)),
                "wall_s_float64_first_call": out["float64_s"], "wall_s_float32_first_call": out["float32_s"]}
         rows[kind] = row
-        print(f"  {kind:>7}: feasible f64 {row['feasible_float64']}/{args.n}, f32 {row['feasible_float32']}/{args.n} "
-              f"(f32 infeasible where f64 feasible: {row['float32_infeasible_where_float64_feasible']}); cost gap "
-              f"median {row['cost_gap_median']:+.2e}, max |gap| {row['cost_gap_max_abs']:.2e}; Newton steps median "
-              f"{row['steps_median_float64']:.0f} vs {row['steps_median_float32']:.0f}")
+        print(f"  {kind:>7}: float32 against float64, Newton steps median {row['steps_median_float64']:.0f} vs "
+              f"{row['steps_median_float32']:.0f}")
+        _print_accuracy(row["float64_as_reference"], "float32", "float64")
     return save("dtype", {"hardware": hw, "seed": args.seed, "rows": rows})
 
 
@@ -385,18 +379,14 @@ def run_linesearch(args) -> dict:
         for steps in (int(v) for v in args.steps.split(",")):
             options = SolverOptions(line_search_steps=steps)
             sols, _, times = _timed(lambda: solve_problems(problems, options), 1)
-            gaps = np.array([(b.cost - a.cost) / abs(a.cost) for a, b in zip(ipopt, sols) if a.feasible and b.feasible])
-            row = {"warm_s": times[0], "ratio": ipopt_s / times[0], "feasible": sum(s.feasible for s in sols),
-                   "infeasible_where_ipopt_feasible": sum(a.feasible and not b.feasible for a, b in zip(ipopt, sols)),
+            row = {"warm_s": times[0], "ratio": ipopt_s / times[0],
                    "newton_steps_median": float(np.median([s.iterations for s in sols])),
-                   "newton_steps_max": int(max(s.iterations for s in sols)),
-                   "gap_median": float(np.median(gaps)), "gap_p95": float(np.percentile(gaps, 95)),
-                   "gap_max": float(gaps.max()), "statuses": _statuses(sols)}
+                   "newton_steps_max": int(max(s.iterations for s in sols)), "statuses": _statuses(sols),
+                   **accuracy(sols, ipopt)}
             rows[name]["by_steps"][steps] = row
-            print(f"  line_search_steps={steps}: warm {row['warm_s']:.2f} s ({row['ratio']:.2f}x IPOPT), feasible "
-                  f"{row['feasible']}, infeasible where IPOPT feasible {row['infeasible_where_ipopt_feasible']}, steps "
-                  f"median {row['newton_steps_median']:.0f} max {row['newton_steps_max']}, gap median "
-                  f"{100 * row['gap_median']:+.3f} % p95 {100 * row['gap_p95']:+.3f} % max {100 * row['gap_max']:+.2f} %")
+            print(f"  line_search_steps={steps}: warm {row['warm_s']:.2f} s ({row['ratio']:.2f}x IPOPT), Newton steps "
+                  f"median {row['newton_steps_median']:.0f} max {row['newton_steps_max']}")
+            _print_accuracy(row)
     return save("linesearch", {"hardware": hw, "seed": args.seed, "humans": args.humans, "rows": rows})
 
 
