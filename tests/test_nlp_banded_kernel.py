@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from lgpjax.nlp import banded_kernel
+from test_nlp_banded import dense_from_bands
 
 
 def random_banded(rng: np.random.Generator, N: int, S: int):
@@ -23,16 +24,7 @@ def random_banded(rng: np.random.Generator, N: int, S: int):
 
 def dense_solve(D, L1, L2, r) -> np.ndarray:
     S = D.shape[0]
-    M = np.zeros((2 * S, 2 * S))
-    for i in range(S):
-        M[2 * i:2 * i + 2, 2 * i:2 * i + 2] = D[i]
-        if i >= 1:
-            M[2 * i:2 * i + 2, 2 * i - 2:2 * i] = L1[i]
-            M[2 * i - 2:2 * i, 2 * i:2 * i + 2] = L1[i].T
-        if i >= 2:
-            M[2 * i:2 * i + 2, 2 * i - 4:2 * i - 2] = L2[i]
-            M[2 * i - 4:2 * i - 2, 2 * i:2 * i + 2] = L2[i].T
-    return np.linalg.solve(M, r.reshape(-1)).reshape(S, 2)
+    return np.linalg.solve(dense_from_bands(D, L1, L2), r.reshape(-1)).reshape(S, 2)
 
 
 @pytest.mark.parametrize("method", ["steps", "kernel"])
