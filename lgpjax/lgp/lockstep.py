@@ -36,9 +36,10 @@ import numpy as np
 
 from lgpjax.lgp.dynamic import Forecaster, SegmentRun, ground_truth_forecaster
 from lgpjax.lgp.executor import ExecutorConfig
-from lgpjax.lgp.nlp_calls import fits, merge_buckets, rank_batch, run_bucket, solve_batch
+from lgpjax.lgp.nlp_calls import rank_batch, run_bucket, solve_batch
 from lgpjax.lgp.planner import ModeConfig, PlannerConfig
 from lgpjax.lgp.task import SegmentTask
+from lgpjax.nlp.batch import merge_buckets
 
 STAGES = ("data", "search", "ranking", "nlp", "bookkeeping")
 
@@ -78,10 +79,8 @@ class ShapeBucket:
         self.bucket = None
 
     def for_problems(self, problems):
-        if self.bucket is None:
-            self.bucket = run_bucket(problems)
-        elif not fits(self.bucket, problems):
-            self.bucket = merge_buckets(self.bucket, problems)
+        needed = run_bucket(problems)
+        self.bucket = needed if self.bucket is None else merge_buckets(self.bucket, needed)
         return self.bucket
 
 

@@ -100,16 +100,6 @@ def run_bucket(problems: Sequence[NLPProblem]):
     return bucket_for(list(problems))
 
 
-def fits(bucket, problems: Sequence[NLPProblem]) -> bool:
-    """True when ``bucket`` (a :class:`lgpjax.nlp.Bucket`) holds every problem of ``problems``."""
-    return all(need <= have for need, have in zip(run_bucket(problems), bucket))
-
-
-def merge_buckets(bucket, problems: Sequence[NLPProblem]):
-    """The smallest bucket at least as large as ``bucket`` in every size that holds ``problems``."""
-    return type(bucket)(*(max(have, need) for have, need in zip(bucket, run_bucket(problems))))
-
-
 def solver_options(settings: NLPSettings, starts: int = 1):
     """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations."""
     from lgpjax.nlp import SolverOptions
