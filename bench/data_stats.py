@@ -31,7 +31,7 @@ from lgpjax.data.loader import load_dataset
 from lgpjax.data.scene_from_data import scene_from_recording
 from lgpjax.data.segments import carries, find_segments, task_stretches
 from lgpjax.data.timelines import object_location_timeline, pelvis_xy, sample_frames
-from lgpjax.scene import HUMAN_RADIUS, ROBOT_RADIUS, ROBOT_START
+from lgpjax.geometry.scene import HUMAN_RADIUS, ROBOT_RADIUS, ROBOT_START
 
 MOGAZE = {"minutes": 180, "pick_and_place": 1627, "participants": 7, "recordings": 11, "segments": 63}
 
@@ -105,7 +105,7 @@ def dataset_stats(directory: Path) -> dict:
 
 def selected_by_seed(seeds: range) -> dict[str, int]:
     """Selected stretches of the schedule (no motion synthesis) for each seed."""
-    from lgpjax.data.generator import plan_dataset
+    from lgpjax.data.synth.generator import plan_dataset
 
     return {str(s): sum(d.n_selected for d in plan_dataset(s).values()) for s in seeds}
 
@@ -120,7 +120,7 @@ def main() -> None:
     generated_s = time.perf_counter() - t0
     stats = dataset_stats(directory)
     if args.data_dir is None:
-        from lgpjax.data.generator import GENERATOR_VERSION, read_manifest
+        from lgpjax.data.synth.generator import GENERATOR_VERSION, read_manifest
 
         manifest = read_manifest(directory) or {}
         stats["generator_version"] = GENERATOR_VERSION

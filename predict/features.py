@@ -42,7 +42,7 @@ from lgpjax.data import format as fmt
 from lgpjax.data.records import Recording
 from lgpjax.data.segments import TaskSegment
 from lgpjax.data.timelines import object_location_timeline
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 from predict.errors import PredictError
 from predict.poses import pelvis_positions
 

@@ -18,7 +18,7 @@ import itertools
 
 import numpy as np
 
-from lgpjax.scene import Location, Scene
+from lgpjax.geometry.scene import Location, Scene
 from predict.errors import PredictError
 
 # Height (m) at which objects rest on a location when none is observed there.

@@ -8,7 +8,7 @@ from lgpjax.data.plot import LOCATION_COLORS, footprint, frame_room
 from lgpjax.data.records import Recording
 from lgpjax.data.segments import TaskSegment
 from lgpjax.data.timelines import pelvis_xy, sample_frames
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 
 
 def plot_prediction(recording: Recording, segment: TaskSegment, scene: Scene, predictions: list, out: str | Path) -> Path:

@@ -42,7 +42,7 @@ from lgpjax.data.records import Recording
 from lgpjax.data.scene_from_data import scene_from_recording
 from lgpjax.data.segments import TaskSegment
 from lgpjax.geometry.forecast import CarryInterval, HumanForecast
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 from predict.config import PredictConfig, load_predict_config
 from predict.errors import PredictError
 from predict.features import (

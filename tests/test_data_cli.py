@@ -12,7 +12,7 @@ from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.loader import load_recording
 from lgpjax.data.segments import find_segments
-from lgpjax.data.writer import write_recording, write_scene_xml
+from lgpjax.data.synth.writer import write_recording, write_scene_xml
 
 from test_data_segments import SPECS, _build  # noqa: E402  (tests/ is on sys.path under pytest)
 
@@ -97,7 +97,7 @@ def test_plot_writes_an_image(dataset, capsys, tmp_path):
 
 
 def test_interrupted_generation_leaves_nothing_that_looks_complete(tmp_path, monkeypatch):
-    import lgpjax.data.generator as generator
+    import lgpjax.data.synth.generator as generator
 
     def half_then_fail(out_dir, **kwargs):
         out_dir.mkdir(parents=True)
@@ -113,7 +113,7 @@ def test_interrupted_generation_leaves_nothing_that_looks_complete(tmp_path, mon
 
 
 def test_default_dataset_is_generated_once_into_the_cache(tmp_path, monkeypatch):
-    import lgpjax.data.generator as generator
+    import lgpjax.data.synth.generator as generator
 
     calls = []
 

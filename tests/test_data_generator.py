@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 
 from lgpjax.data import format as fmt
-from lgpjax.data.generator import (
+from lgpjax.data.synth.generator import (
     MANIFEST_FILE, count_selected, generate_dataset, plan_dataset, split_one_null, synthesize,
 )
 from lgpjax.data.loader import list_recordings, load_recording
 from lgpjax.data.segments import carries, find_segments, task_stretches
 from lgpjax.data.timelines import pelvis_xy, sample_frames
-from lgpjax.scene import LOCATION_SPECS
+from lgpjax.geometry.scene import LOCATION_SPECS
 
-pytest.importorskip("lgpjax.data.motion")
+pytest.importorskip("lgpjax.data.synth.motion")
 
 NAME = "p6_1"
 
@@ -195,8 +195,8 @@ def test_schedule_sizes_and_variety_like_mogaze():
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_human_start_never_overlaps_the_robot_start_disc(seed):
-    from lgpjax.data.generator import START_CLEARANCE
-    from lgpjax.scene import HUMAN_RADIUS, ROBOT_RADIUS, ROBOT_START
+    from lgpjax.data.synth.generator import START_CLEARANCE
+    from lgpjax.geometry.scene import HUMAN_RADIUS, ROBOT_RADIUS, ROBOT_START
 
     for d in plan_dataset(seed).values():
         gap = np.linalg.norm(np.asarray(d.plan.start_xy) - np.asarray(ROBOT_START))
@@ -204,7 +204,7 @@ def test_human_start_never_overlaps_the_robot_start_disc(seed):
 
 
 def test_every_stretch_of_the_generated_recording_starts_clear_of_the_robot(generated):
-    from lgpjax.scene import HUMAN_RADIUS, ROBOT_RADIUS, ROBOT_START
+    from lgpjax.geometry.scene import HUMAN_RADIUS, ROBOT_RADIUS, ROBOT_START
 
     _, _, _, rec = generated
     xy = pelvis_xy(rec)

@@ -1,6 +1,6 @@
 """The MoGaze loader and the 10 Hz timelines on small files written with h5py.
 
-Files are written two ways: by ``lgpjax.data.writer`` (round trip) and by hand with plain
+Files are written two ways: by ``lgpjax.data.synth.writer`` (round trip) and by hand with plain
 h5py calls laid out like the real download (byte-string attributes, arbitrary dataset
 words, permuted columns, segment rows sharing a frame, a double ``null``), so the loader is
 checked against the format, not against the writer alone.
@@ -22,8 +22,8 @@ from lgpjax.data.timelines import (
     carried_label, human_at_timeline, human_carry_timeline, object_location_timeline,
     object_positions, pelvis_xy, resample, sample_frames,
 )
-from lgpjax.data.writer import SCENE_IDS, write_recording, write_scene_xml
-from lgpjax.scene import reference_scene
+from lgpjax.data.synth.writer import SCENE_IDS, write_recording, write_scene_xml
+from lgpjax.geometry.scene import reference_scene
 
 T = 240
 

@@ -11,10 +11,10 @@ import pytest
 from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.human_model import RIGHT_HAND_POINT, forward_kinematics_numpy, make_body, point_in_frame
-from lgpjax.data.motion import synthesize_recording, synthesize_recording_with_stats
-from lgpjax.data.paths2d import DiscWorld, chaikin, segment_disc_distance
+from lgpjax.data.synth.motion import synthesize_recording, synthesize_recording_with_stats
+from lgpjax.data.synth.paths2d import DiscWorld, chaikin, segment_disc_distance
 from lgpjax.data.records import Carry, RecordingPlan, TaskStretch
-from lgpjax.scene import (
+from lgpjax.geometry.scene import (
     CHAIR_RADIUS, HUMAN_RADIUS, LOCATION_SPECS, REFERENCE_CENTERS, REFERENCE_CHAIRS,
 )
 

@@ -10,7 +10,7 @@ import pytest
 
 from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
-from lgpjax.data.motion import synthesize_recording
+from lgpjax.data.synth.motion import synthesize_recording
 from lgpjax.data.plot import carried_stretches, plot_recording
 from lgpjax.data.records import Recording
 

@@ -11,7 +11,7 @@ from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.records import Recording
 from lgpjax.data.scene_from_data import furniture_poses, quat_yaw, scene_from_recording
-from lgpjax.scene import CHAIR_RADIUS, LOCATION_SPECS, ROBOT_START
+from lgpjax.geometry.scene import CHAIR_RADIUS, LOCATION_SPECS, ROBOT_START
 
 POSES = {
     "table": (0.1, -0.05, 0.3), "laiva_shelf": (-2.1, 0.35, -0.02), "vesken_shelf": (2.25, 0.55, math.pi - 0.01),

@@ -12,8 +12,8 @@ from lgpjax.data.segments import (
     TaskSegment, carries, find_dataset_segments, find_segments, infer_stretches, infer_stretches_noted,
     is_selected, prediction_indices, prediction_segments, task_stretches,
 )
-from lgpjax.data.writer import write_recording, write_scene_xml
-from lgpjax.scene import REFERENCE_CENTERS
+from lgpjax.data.synth.writer import write_recording, write_scene_xml
+from lgpjax.geometry.scene import REFERENCE_CENTERS
 
 CARRY = 30  # frames per carry row
 GAP = 20  # frames per null row

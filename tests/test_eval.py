@@ -17,7 +17,7 @@ from lgpjax.fileio import OutputPathError
 from lgpjax.geometry.forecast import HumanForecast
 from lgpjax.lgp import NLPSettings, PlannerConfig, make_task
 from lgpjax.paths import configs_dir
-from lgpjax.scene import reference_scene
+from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
 
 DOMAIN = load_domain(configs_dir() / "domains" / "set_table.pddl")

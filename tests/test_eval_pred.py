@@ -29,7 +29,7 @@ from lgpjax.lgp.human_obstacles import HumanObstacles
 from lgpjax.lgp.lockstep import run_lockstep
 from lgpjax.lgp.planner import ModeConfig
 from lgpjax.paths import configs_dir
-from lgpjax.scene import reference_scene
+from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
 
 DOMAIN = load_domain(configs_dir() / "domains" / "set_table.pddl")

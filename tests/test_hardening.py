@@ -28,9 +28,9 @@ import pytest
 
 from lgpjax.data import format as fmt
 from lgpjax.data.records import RecordingArrays
-from lgpjax.data.writer import write_recording, write_scene_xml
+from lgpjax.data.synth.writer import write_recording, write_scene_xml
 from lgpjax.paths import configs_dir
-from lgpjax.scene import LOCATION_SPECS, REFERENCE_CENTERS, REFERENCE_CHAIRS
+from lgpjax.geometry.scene import LOCATION_SPECS, REFERENCE_CENTERS, REFERENCE_CHAIRS
 
 DOMAIN = configs_dir() / "domains" / "set_table.pddl"
 PROBLEM_4 = configs_dir() / "problems" / "set_table_4.pddl"

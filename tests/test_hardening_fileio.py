@@ -135,7 +135,7 @@ def test_bad_seeds(seed):
 def test_generate_force_replaces_only_a_generated_dataset(tmp_path, monkeypatch):
     import json
 
-    import lgpjax.data.generator as generator
+    import lgpjax.data.synth.generator as generator
     from lgpjax.data import cache
     from lgpjax.data.errors import DataError
 

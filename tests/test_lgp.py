@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from lgpjax.data.generator import generate_dataset
+from lgpjax.data.synth.generator import generate_dataset
 from lgpjax.data.loader import load_recording
 from lgpjax.data.scene_from_data import scene_from_recording
 from lgpjax.data.segments import find_segments
 from lgpjax.errors import LgpjaxError
 from lgpjax.lgp import PhaseDurations, segment_problem, skeleton_nlp
 from lgpjax.paths import configs_dir
-from lgpjax.scene import reference_scene
+from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import ground, load_domain, search
 
 SKELETON = [

@@ -17,7 +17,7 @@ import nlp_reference as ref
 from lgpjax.errors import LgpjaxError
 from lgpjax.lgp import instances
 from lgpjax.nlp.io import problem_to_json
-from lgpjax.scene import HUMAN_RADIUS, reference_scene
+from lgpjax.geometry.scene import HUMAN_RADIUS, reference_scene
 
 SCENE = reference_scene()
 FURNITURE = SCENE.static_obstacles()  # [5, 3]: table, two shelves, two chairs

@@ -28,7 +28,7 @@ from lgpjax.lgp.executor import World, execute_step
 from lgpjax.lgp.human_obstacles import HumanObstacles
 from lgpjax.lgp.skeleton_nlp import Phase
 from lgpjax.paths import configs_dir
-from lgpjax.scene import reference_scene
+from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
 
 DOMAIN = load_domain(configs_dir() / "domains" / "set_table.pddl")

@@ -21,7 +21,7 @@ from lgpjax.geometry.forecast import HumanForecast
 from lgpjax.lgp import DYNAMIC, SINGLE, PlannerConfig, make_task, run_lockstep
 from lgpjax.lgp.nlp_calls import NLPSettings
 from lgpjax.paths import configs_dir
-from lgpjax.scene import reference_scene
+from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
 
 domain, scene = load_domain(configs_dir() / "domains" / "set_table.pddl"), reference_scene()

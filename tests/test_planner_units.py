@@ -14,7 +14,7 @@ from lgpjax.lgp.skeleton_nlp import skeleton_phases
 from lgpjax.lgp.state import planning_state
 from lgpjax.nlp.problem import NLPSolution
 from lgpjax.paths import configs_dir
-from lgpjax.scene import reference_scene
+from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
 
 SCENE = reference_scene()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lgpjax.errors import LgpjaxError
-from lgpjax.scene import LOCATION_SPECS, make_location, reference_scene
+from lgpjax.geometry.scene import LOCATION_SPECS, make_location, reference_scene
 
 
 def test_reference_values_match_the_design():

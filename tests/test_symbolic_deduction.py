@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from lgpjax.scene import reference_scene
+from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import SymbolicError, deduce_facts, ground, load_domain, make_problem, search
 from lgpjax.paths import configs_dir
 

@@ -6,7 +6,7 @@ Resolution order of :func:`resolve_data_dir`:
    is, real MoGaze or generated; it must exist;
 2. the environment variable ``LGPJAX_DATA_DIR``: same;
 3. the default synthetic dataset ``lgpjax.paths.cache_dir() / "mogaze_synth_v<V>_seed<seed>"``,
-   generated on first use; ``V`` is ``lgpjax.data.generator.GENERATOR_VERSION``, so a
+   generated on first use; ``V`` is ``lgpjax.data.synth.generator.GENERATOR_VERSION``, so a
    dataset written by an older generator is never reused (it stays where it is; remove it
    to free the space).
 
@@ -34,7 +34,7 @@ DEFAULT_SEED = 0
 
 def default_dataset_dir(seed: int = DEFAULT_SEED) -> Path:
     """``cache_dir() / "mogaze_synth_v<GENERATOR_VERSION>_seed<seed>"`` (not created)."""
-    from lgpjax.data.generator import GENERATOR_VERSION
+    from lgpjax.data.synth.generator import GENERATOR_VERSION
     from lgpjax.fileio import check_seed
     from lgpjax.paths import cache_dir
 
@@ -64,10 +64,10 @@ def generate_atomically(target: str | Path, seed: int = DEFAULT_SEED, *, recordi
     as a real MoGaze download. The finished directory gets the mode of a new directory
     (``0o777 & ~umask``).
 
-    Returns the :class:`~lgpjax.data.generator.DatasetSummary` (its ``directory`` is ``target``),
+    Returns the :class:`~lgpjax.data.synth.generator.DatasetSummary` (its ``directory`` is ``target``),
     or None when another process completed ``target`` first.
     """
-    from lgpjax.data.generator import generate_dataset
+    from lgpjax.data.synth.generator import generate_dataset
     from lgpjax.fileio import check_output_path, check_seed, default_dir_mode
 
     seed = check_seed(seed)
@@ -109,14 +109,14 @@ def generate_atomically(target: str | Path, seed: int = DEFAULT_SEED, *, recordi
 
 
 def _is_complete(directory: Path) -> bool:
-    from lgpjax.data.generator import read_manifest
+    from lgpjax.data.synth.generator import read_manifest
 
     return directory.is_dir() and read_manifest(directory) is not None
 
 
 def ensure_default_dataset(seed: int = DEFAULT_SEED, *, progress: bool = True, workers: int | None = None) -> Path:
     """The default dataset directory for ``seed``, generating it first if it is not complete."""
-    from lgpjax.data.generator import default_workers
+    from lgpjax.data.synth.generator import default_workers
 
     path = default_dataset_dir(seed)
     try:

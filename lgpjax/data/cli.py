@@ -94,7 +94,7 @@ def register(subparsers) -> None:
 def _generate(args) -> int:
     from lgpjax.data import format as fmt
     from lgpjax.data.cache import generate_atomically
-    from lgpjax.data.generator import default_workers
+    from lgpjax.data.synth.generator import default_workers
     from lgpjax.errors import ConfigError
     from lgpjax.fileio import check_output_path, check_seed
 

@@ -1,7 +1,7 @@
 """The MoGaze file format: file names, dataset names, column names, body names.
 
 One place that both the loader (``lgpjax.data.loader``) and the generator
-(``lgpjax.data.generator``) read, so that a generated dataset and a real MoGaze
+(``lgpjax.data.synth.generator``) read, so that a generated dataset and a real MoGaze
 download are the same thing to the rest of the project.
 
 Per recording ``pN_M`` (120 Hz):
@@ -95,7 +95,7 @@ FIXED_KEYS: tuple[str, ...] = tuple(f"{j}Trans{a}" for j in JOINTS for a in OFFS
 assert len(FIXED_KEYS) == 37
 
 # Bodies of the object files (scene.xml names). Locations map to planner names via
-# lgpjax.scene.BODY_TO_LOCATION.
+# lgpjax.geometry.scene.BODY_TO_LOCATION.
 FURNITURE_BODIES: tuple[str, ...] = ("table", "laiva_shelf", "vesken_shelf", "red_chair", "blue_chair")
 CHAIR_BODIES: tuple[str, ...] = ("red_chair", "blue_chair")
 MOVABLE_OBJECTS: tuple[str, ...] = (

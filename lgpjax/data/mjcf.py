@@ -22,7 +22,7 @@ from lgpjax.data.errors import DataError
 from lgpjax.data.format import CHAIR_BODIES, FURNITURE_BODIES, MOVABLE_OBJECTS
 from lgpjax.data.human_model import CHAIN, offset_vector
 from lgpjax.data.records import BodyParams
-from lgpjax.scene import BODY_TO_LOCATION, CHAIR_RADIUS, LOCATION_SPECS
+from lgpjax.geometry.scene import BODY_TO_LOCATION, CHAIR_RADIUS, LOCATION_SPECS
 
 # Furniture heights (m) for the drawing-level room model.
 FURNITURE_HEIGHT: dict[str, float] = {"table": 0.72, "laiva_shelf": 1.65, "vesken_shelf": 1.05}

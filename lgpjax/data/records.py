@@ -3,8 +3,8 @@
 * :class:`Recording` is what ``lgpjax.data.loader`` returns for one recording of a
   MoGaze directory (real or generated): arrays at 120 Hz, names decoded.
 * :class:`RecordingPlan` (with :class:`BodyParams`, :class:`Carry`,
-  :class:`TaskStretch`) is what ``lgpjax.data.generator`` decides for one synthetic
-  recording; ``lgpjax.data.motion.synthesize_recording`` turns it into
+  :class:`TaskStretch`) is what ``lgpjax.data.synth.generator`` decides for one synthetic
+  recording; ``lgpjax.data.synth.motion.synthesize_recording`` turns it into
   :class:`RecordingArrays`, which the generator writes in the MoGaze format.
 
 Shapes are given in brackets; ``T`` is the number of 120 Hz frames.

@@ -14,7 +14,7 @@ import numpy as np
 from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.records import Recording
-from lgpjax.scene import (
+from lgpjax.geometry.scene import (
     BODY_TO_LOCATION, CHAIR_RADIUS, LOCATION_SPECS, ROBOT_START, Circle, Scene, make_location,
 )
 

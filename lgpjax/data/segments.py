@@ -101,7 +101,7 @@ def _stretch(recording: Recording, task: str, start: int, end: int, all_carries:
 
 
 def _location_of(point: np.ndarray, centers: dict[str, np.ndarray]) -> str | None:
-    from lgpjax.scene import LOCATION_SPECS
+    from lgpjax.geometry.scene import LOCATION_SPECS
 
     best, best_d = None, np.inf
     for name, c in centers.items():
@@ -141,7 +141,7 @@ def infer_stretches_noted(recording: Recording) -> list[tuple[str, int, int, tup
     * where a stretch starts: the instruction's onset is not in the files, so the idle time
       before the first carry is given to the stretch.
     """
-    from lgpjax.scene import LOCATION_SPECS
+    from lgpjax.geometry.scene import LOCATION_SPECS
 
     centers = {
         name: recording.objects[spec.body][0, :2] for name, spec in LOCATION_SPECS.items()

@@ -10,7 +10,7 @@ Facts:
 * ``human-carry X`` holds at frame f when a segmentation row labelled X covers f
   (``start <= f <= end``, end inclusive as in the files);
 * ``human-at L`` holds when the human's pelvis (x, y) lies in L's area circle
-  ``||p - c_L|| <= r_area`` (``lgpjax.scene``).
+  ``||p - c_L|| <= r_area`` (``lgpjax.geometry.scene``).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.records import Recording
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 
 
 def resample_step(src_rate: float = fmt.FRAME_RATE_HZ, dst_rate: float = fmt.PLANNER_RATE_HZ) -> int:

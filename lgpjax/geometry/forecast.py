@@ -20,7 +20,7 @@ import numpy as np
 
 from lgpjax.errors import LgpjaxError
 
-from lgpjax.scene import HUMAN_RADIUS
+from lgpjax.geometry.scene import HUMAN_RADIUS
 
 
 class ForecastError(LgpjaxError):

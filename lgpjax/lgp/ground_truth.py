@@ -31,7 +31,7 @@ from lgpjax.errors import ConfigError
 from lgpjax.geometry.forecast import HumanForecast
 from lgpjax.lgp.segment_problem import segment_problem
 from lgpjax.lgp.task import SegmentTask
-from lgpjax.scene import HUMAN_RADIUS
+from lgpjax.geometry.scene import HUMAN_RADIUS
 from lgpjax.symbolic import Domain
 
 

@@ -30,7 +30,7 @@ import numpy as np
 from lgpjax.errors import ConfigError
 from lgpjax.geometry.forecast import HumanForecast
 from lgpjax.nlp.problem import Obstacle
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 
 HumanDiscKind = Literal["placements", "current", "moving", "sampled", "none"]
 

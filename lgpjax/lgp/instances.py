@@ -27,7 +27,7 @@ import numpy as np
 from lgpjax.errors import LgpjaxError
 from lgpjax.lgp.skeleton_nlp import PhaseDurations, skeleton_nlp, skeleton_phases
 from lgpjax.nlp.problem import NLPProblem, Obstacle, Waypoint
-from lgpjax.scene import HUMAN_RADIUS, Scene, reference_scene
+from lgpjax.geometry.scene import HUMAN_RADIUS, Scene, reference_scene
 
 DISC_KINDS = ("static", "window", "moving")
 OBJECTS = ("cup_red", "cup_green", "cup_blue", "cup_pink", "plate_red", "plate_green", "plate_blue",

@@ -15,7 +15,7 @@ import numpy as np
 from lgpjax.data.records import Recording
 from lgpjax.data.segments import TaskSegment
 from lgpjax.errors import LgpjaxError
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 from lgpjax.symbolic import Domain, Problem, make_problem
 
 

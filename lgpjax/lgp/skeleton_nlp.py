@@ -32,7 +32,7 @@ import numpy as np
 
 from lgpjax.errors import LgpjaxError
 from lgpjax.nlp.problem import Multipliers, NLPProblem, Obstacle, Waypoint, Weights
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 
 InitMode = Literal["outer", "nearest"]
 Action = Sequence[str]

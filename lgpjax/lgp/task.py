@@ -25,7 +25,7 @@ import numpy as np
 
 from lgpjax.errors import LgpjaxError
 from lgpjax.geometry.forecast import HumanForecast
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 from lgpjax.symbolic import Domain, Problem, make_problem
 from lgpjax.symbolic.problem import Fact
 

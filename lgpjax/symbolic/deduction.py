@@ -17,7 +17,7 @@ from collections.abc import Collection, Mapping, Sequence
 
 import numpy as np
 
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 from lgpjax.symbolic.errors import SymbolicError
 from lgpjax.symbolic.problem import Fact
 

@@ -10,7 +10,7 @@ into :class:`~lgpjax.data.records.RecordingArrays`. The person:
    between task stretches the person stands for 0.8-1.8 s.
 
 Walking paths avoid the furniture and chair discs inflated by the human radius
-(:mod:`lgpjax.data.paths2d`); a stance may lie inside its own location's disc
+(:mod:`lgpjax.data.synth.paths2d`); a stance may lie inside its own location's disc
 (people stand next to a table, inside the robot's obstacle circle) but outside
 the furniture footprint inflated by the human radius. Speed along a path:
 ``v(t) = v_max (1 - cos(pi t / T_a)) / 2`` up and down ramps of ``T_a`` seconds
@@ -45,9 +45,9 @@ from lgpjax.data.human_model import (
     EYE_POINT, RIGHT_HAND_POINT, column, forward_kinematics_numpy, offset_vector,
     point_in_frame, rotation_to_quat_xyzw, standing_base_height, yaw_quat_xyzw,
 )
-from lgpjax.data.paths2d import DiscWorld, path_length, resample_by_arclength, round_corners, walking_path
+from lgpjax.data.synth.paths2d import DiscWorld, path_length, resample_by_arclength, round_corners, walking_path
 from lgpjax.data.records import RecordingArrays, RecordingPlan
-from lgpjax.scene import BODY_TO_LOCATION, CHAIR_RADIUS, HUMAN_RADIUS, LOCATION_SPECS
+from lgpjax.geometry.scene import BODY_TO_LOCATION, CHAIR_RADIUS, HUMAN_RADIUS, LOCATION_SPECS
 
 FPS = fmt.FRAME_RATE_HZ
 
@@ -181,7 +181,7 @@ class _Room:
 
     def _segment_ok(self, p: np.ndarray, e: np.ndarray, own: str) -> bool:
         """The radial leg ``p -> e`` clears every disc but the own location's."""
-        from lgpjax.data.paths2d import segment_disc_distance
+        from lgpjax.data.synth.paths2d import segment_disc_distance
 
         d = segment_disc_distance(p, e, self.discs[:, :2])
         ok = d >= self.discs[:, 2] - 1e-9

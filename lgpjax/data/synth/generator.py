@@ -3,7 +3,7 @@
 The schedule (:func:`plan_dataset`) decides everything symbolic and geometric that a person
 setting a table decides: participants ``p1..p7`` with their own heights and bodies, the
 room layout of each recording (table, the two shelves, two chairs, jittered around
-``lgpjax.scene.REFERENCE_CENTERS``), where each object starts, and the task stretches.
+``lgpjax.geometry.scene.REFERENCE_CENTERS``), where each object starts, and the task stretches.
 
 Each recording follows an instruction *protocol* (:data:`PROTOCOL`: how many times it was
 asked to set the table for 1, 2, 3 and 4 persons, each time followed by clearing it), in a
@@ -31,14 +31,14 @@ pick-and-place actions, and seeds 1 to 10 average near 63 (they give 60 to 67; s
 by 7 participants, as in MoGaze (about 180 minutes).
 
 The human starts every recording at least :data:`START_CLEARANCE` from the robot's start
-disc (``lgpjax.scene.ROBOT_START``, radius ``ROBOT_RADIUS``; the human disc has radius
+disc (``lgpjax.geometry.scene.ROBOT_START``, radius ``ROBOT_RADIUS``; the human disc has radius
 ``HUMAN_RADIUS``) (:func:`start_position`); every later stretch starts where the previous
 one ended, at a stance at a location, about 0.5 m or more from the robot's start (the table's
 stances are within 1.0 m of its centre, which is 1.5 m from the robot's start; tests check
 the recordings written).
 
-``lgpjax.data.motion.synthesize_recording`` turns each plan into 120 Hz motion, which
-:func:`lgpjax.data.writer.write_recording` writes.
+``lgpjax.data.synth.motion.synthesize_recording`` turns each plan into 120 Hz motion, which
+:func:`lgpjax.data.synth.writer.write_recording` writes.
 
 Two quirks of the real files are reproduced so that readers are exercised on them: p3_1
 has no gaze file, and p6_1 / p7_2 contain one double ``null`` segmentation row.
@@ -58,7 +58,7 @@ import numpy as np
 from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.records import BodyParams, Carry, RecordingArrays, RecordingPlan, TaskStretch
-from lgpjax.scene import (
+from lgpjax.geometry.scene import (
     CHAIR_RADIUS, HUMAN_RADIUS, LOCATION_SPECS, REFERENCE_CENTERS, REFERENCE_CHAIRS, ROBOT_RADIUS, ROBOT_START,
 )
 
@@ -374,7 +374,7 @@ def split_one_null(segments: list[tuple[int, int, str]]) -> list[tuple[int, int,
 
 def synthesize(design: RecordingDesign) -> RecordingArrays:
     """The recording's 120 Hz content with the file quirks of :class:`RecordingDesign` applied."""
-    from lgpjax.data.motion import synthesize_recording
+    from lgpjax.data.synth.motion import synthesize_recording
 
     arrays = synthesize_recording(design.plan)
     if not design.gaze:
@@ -385,7 +385,7 @@ def synthesize(design: RecordingDesign) -> RecordingArrays:
 
 
 def _write_one(directory: str, design: RecordingDesign) -> dict:
-    from lgpjax.data.writer import write_recording
+    from lgpjax.data.synth.writer import write_recording
 
     arrays = synthesize(design)
     write_recording(directory, design.plan.name, arrays, design.plan.body.offsets)
@@ -429,7 +429,7 @@ def generate_dataset(out_dir: str | Path, seed: int = 0, recordings: list[str] |
         raise DataError(f"{out}: output directory exists and is not empty")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    from lgpjax.data.writer import write_scene_xml
+    from lgpjax.data.synth.writer import write_scene_xml
 
     designs = plan_dataset(seed, names)
     write_scene_xml(out)
