@@ -33,7 +33,7 @@ from lgpjax.data.segments import carries
 from predict.config import WindowConfig
 from predict.errors import PredictError
 from predict.fk import KINDS, GoalFK
-from predict.poses import JOINT_ANGLES, canonicalise, frame_of
+from predict.poses import canonicalise, frame_of
 
 
 @dataclass
@@ -256,8 +256,3 @@ def build_window_set(dataset: Mapping[str, Recording], config: WindowConfig, fk:
     for name in dataset:
         collector.add(dataset[name])
     return collector.finish()
-
-
-def joint_angle_columns() -> slice:
-    """Columns of the 60 joint angles (the base's 6 columns excluded)."""
-    return JOINT_ANGLES

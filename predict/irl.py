@@ -300,25 +300,3 @@ def maxent_irl(P: jax.Array, features: jax.Array, demos: jax.Array, horizon: int
     )
     return maxent_irl_problems([problem], steps=steps, learning_rate=learning_rate, l2=l2,
                                optimizer=optimizer, theta0=theta0, dtype=dtype)
-
-
-def sample_policy(P: np.ndarray, pi: np.ndarray, s0: int, rng: np.random.Generator) -> tuple[list[int], list[int]]:
-    """One rollout of a finite-horizon policy ``pi [H, S, A]`` from ``s0``: ``(states s_0..s_H, actions a_0..a_{H-1})``.
-
-    Host-side numpy (a handful of steps); ``P`` as in :func:`soft_value_iteration`.
-    """
-    P = np.asarray(P)
-    pi = np.asarray(pi, dtype=np.float64)
-    states, actions = [int(s0)], []
-    for t in range(pi.shape[0]):
-        s = states[-1]
-        p = pi[t, s] / pi[t, s].sum()
-        a = int(rng.choice(len(p), p=p))
-        if np.issubdtype(P.dtype, np.integer):
-            nxt = int(P[s, a])
-        else:
-            q = P[s, a] / P[s, a].sum()
-            nxt = int(rng.choice(len(q), p=q))
-        actions.append(a)
-        states.append(nxt)
-    return states, actions

@@ -16,7 +16,7 @@ demonstration's. :func:`leave_one_participant_out` reports both shares over held
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,11 +75,6 @@ def recording_demonstrations(recording: Recording, task: str) -> list[Demonstrat
         demos.append(Demonstration(instance, participant_of(recording.name),
                                    tuple(demo_actions(recording, segment, scene))))
     return demos
-
-
-def collect_demonstrations(dataset: Mapping[str, Recording], task: str) -> list[Demonstration]:
-    """:func:`recording_demonstrations` over every recording of ``dataset``."""
-    return [d for name in dataset for d in recording_demonstrations(dataset[name], task)]
 
 
 def demo_states(mdp: TaskMDP, actions: Sequence[str], horizon: int) -> np.ndarray:

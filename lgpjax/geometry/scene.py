@@ -18,7 +18,7 @@ the static description from which traced problem arrays are built.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -181,9 +181,6 @@ class Scene:
             return None
         p = np.asarray(point, dtype=float)[:2]
         return min(inside, key=lambda loc: float(np.linalg.norm(p - np.asarray(loc.center)))).name
-
-    def with_robot_start(self, start: tuple[float, float]) -> "Scene":
-        return replace(self, robot_start=(float(start[0]), float(start[1])))
 
 
 def make_location(name: str, center: tuple[float, float], yaw: float = 0.0) -> Location:

@@ -237,11 +237,6 @@ class IpoptNLP:
             warnings=problem_warnings(self.problem),
         )
 
-    @property
-    def last_return_status(self) -> str:
-        """IPOPT's return status of the last :meth:`solve`."""
-        return str(self._solver.stats().get("return_status", ""))
-
 
 def solve_problems_ipopt(
     problems: Sequence[NLPProblem],

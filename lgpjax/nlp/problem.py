@@ -109,10 +109,6 @@ class Obstacle:
         """A disc whose centre at step ``t`` is ``centers[t]`` (``centers [T + 1, 2]``)."""
         return Obstacle(None, float(radius), window, np.asarray(centers, dtype=np.float64), name)
 
-    @property
-    def is_moving(self) -> bool:
-        return self.centers is not None
-
     def center_at(self, t: int) -> np.ndarray:
         """The centre at step ``t``."""
         if self.centers is not None:

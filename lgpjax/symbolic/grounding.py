@@ -121,11 +121,6 @@ def int_to_words(value: int, n_words: int) -> np.ndarray:
     return np.array([(value >> (64 * w)) & mask64 for w in range(n_words)], dtype=np.uint64)
 
 
-def words_to_int(words: np.ndarray) -> int:
-    """Inverse of :func:`int_to_words`."""
-    return sum(int(w) << (64 * i) for i, w in enumerate(np.asarray(words, dtype=np.uint64).tolist()))
-
-
 def _objects_of_type(domain: Domain, objects: dict[str, str], type_: str | None) -> list[str]:
     return sorted(o for o, t in objects.items() if domain.is_subtype(t, type_))
 
