@@ -18,6 +18,7 @@ import itertools
 
 import numpy as np
 
+from lgpjax.geometry.regions import location_mask
 from lgpjax.geometry.scene import Location, Scene
 from predict.errors import PredictError
 
@@ -40,7 +41,7 @@ def surface_points(location: Location, height: float, grid: int, inset: float = 
 def rest_height(location: Location, resting: np.ndarray) -> float:
     """Median height of the objects ``resting [M, 3]`` inside the location's area, else a default."""
     if len(resting):
-        inside = np.linalg.norm(resting[:, :2] - np.asarray(location.center), axis=1) <= location.area_radius
+        inside = location_mask(resting, [location])[:, 0]
         if inside.any():
             return float(np.median(resting[inside, 2]))
     return DEFAULT_REST_HEIGHT.get(location.name, 0.75)

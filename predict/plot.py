@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lgpjax.data.plot import LOCATION_COLORS, footprint, frame_room
+from lgpjax.data.plot import draw_room, frame_room
 from lgpjax.data.records import Recording
 from lgpjax.data.segments import TaskSegment
 from lgpjax.data.timelines import pelvis_xy, sample_frames
@@ -16,19 +16,11 @@ def plot_prediction(recording: Recording, segment: TaskSegment, scene: Scene, pr
     (black) and each prediction's pelvis path (one colour per seed, a dot at every grasp / release)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle
 
     fig = Figure(figsize=(8, 7.5), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    for loc in scene.locations:
-        color = LOCATION_COLORS.get(loc.name, "k")
-        poly = footprint(loc.center, loc.yaw, loc.spec.footprint)
-        ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.6)
-        ax.add_patch(Circle(loc.center, loc.area_radius, fill=False, linestyle="--", color=color))
-        ax.text(loc.center[0], loc.center[1] - loc.area_radius - 0.15, loc.name, ha="center", fontsize=9, color=color)
-    for chair in scene.chairs:
-        ax.add_patch(Circle(chair.center, chair.radius, color="#17becf", alpha=0.6))
+    draw_room(ax, scene, circles=("area",))
     actual = pelvis_xy(recording, sample_frames(segment.start, segment.end))
     ax.plot(actual[:, 0], actual[:, 1], color="k", linewidth=2.0, label=f"recorded ({len(actual) / 10:.0f} s)")
     import matplotlib

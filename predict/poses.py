@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lgpjax.data.timelines import pelvis_from_base
+
 N_COLUMNS = 66
 N_ROTATIONS = 21  # the base rotation and 20 joints
 JOINT_ANGLES = slice(6, 66)
@@ -85,13 +87,10 @@ def wrap_angle(x, xp=np):
 
 
 def pelvis_positions(poses: np.ndarray, offsets: dict[str, float]) -> np.ndarray:
-    """Pelvis ``(x, y)`` ``[N, 2]`` of poses ``[N, 66]``: the base translation plus the fixed pelvis offset
-    rotated by ``baseRotZ`` (the formula of ``lgpjax.data.timelines.pelvis_xy``, which reads whole recordings)."""
+    """Pelvis ``(x, y)`` ``[N, 2]`` of poses ``[N, 66]``: :func:`lgpjax.data.timelines.pelvis_from_base` of
+    the base columns (``baseTransX``, ``baseTransY``, ``baseRotZ`` = columns 0, 1, 5)."""
     poses = np.asarray(poses, np.float64)
-    ox, oy = offsets.get("pelvisTransX", 0.0), offsets.get("pelvisTransY", 0.0)
-    yaw = poses[:, 5]
-    return np.stack([poses[:, 0] + np.cos(yaw) * ox - np.sin(yaw) * oy,
-                     poses[:, 1] + np.sin(yaw) * ox + np.cos(yaw) * oy], axis=1)
+    return pelvis_from_base(poses[:, 0], poses[:, 1], poses[:, 5], offsets)
 
 
 def frame_of(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -42,6 +42,7 @@ from lgpjax.data.records import Recording
 from lgpjax.data.scene_from_data import scene_from_recording
 from lgpjax.data.segments import TaskSegment
 from lgpjax.geometry.forecast import CarryInterval, HumanForecast
+from lgpjax.geometry.regions import location_mask
 from lgpjax.geometry.scene import Scene
 from predict.config import PredictConfig, load_predict_config
 from predict.errors import PredictError
@@ -350,8 +351,8 @@ def predict_forecast(bundle: ModelBundle, recording: Recording, segment: TaskSeg
         state.carries.append(CarryInterval(state.held[0], state.held[1], state.step))
     poses = np.asarray(state.poses)
     positions = pelvis_positions(poses, recording.fixed_offsets)
-    human_at = {loc.name: np.linalg.norm(positions - np.asarray(loc.center), axis=1) <= loc.area_radius
-                for loc in scene.locations}
+    held = location_mask(positions, scene)  # [n, L]
+    human_at = {loc.name: held[:, i] for i, loc in enumerate(scene.locations)}
     dt = 1.0 / bundle.config.windows.rate_hz
     forecast = HumanForecast(positions, scene.human_radius, tuple(state.carries), dt)
     details = LongTermPrediction(recording.name, int(segment.start), int(segment.end), int(seed), poses, positions,

@@ -6,6 +6,7 @@ Uses matplotlib's object API with the Agg canvas (no global backend switch, no d
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.records import Recording
 from lgpjax.data.scene_from_data import scene_from_recording
+from lgpjax.geometry.scene import Circle, Location, LocationSpec, Scene
 
 OBJECT_COLORS = {"red": "#d62728", "green": "#2ca02c", "blue": "#1f77b4", "pink": "#e377c2"}
 LOCATION_COLORS = {"table": "#8c564b", "small_shelf": "#7f7f7f", "big_shelf": "#bcbd22"}
@@ -49,6 +51,42 @@ def carried_stretches(recording: Recording, frames: tuple[int, int]) -> list[tup
             continue
         out.append((max(s, a), min(e, b), label))
     return out
+
+
+CIRCLE_STYLES = {"obstacle": "-", "area": "--", "limit": ":"}
+CHAIR_COLOR = "#17becf"
+
+
+def draw_room(ax, scene: Scene, *, footprints: bool = True,
+              circles: Sequence[str] = ("obstacle", "area", "limit")) -> None:
+    """The room from above on ``ax``: each location's furniture outline (filled, in its colour; where
+    ``footprints``), its ``circles`` (obstacle solid, area dashed, limit dotted) and its name below the
+    area circle; each chair as a filled disc with its name."""
+    for loc in scene.locations:
+        color = LOCATION_COLORS.get(loc.name, "k")
+        if footprints:
+            poly = footprint(loc.center, loc.yaw, loc.spec.footprint)
+            ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.6, zorder=2)
+        for kind in circles:
+            ax.add_patch(_circle(loc.center, getattr(loc, f"{kind}_radius"), color, CIRCLE_STYLES[kind]))
+        ax.text(loc.center[0], loc.center[1] - loc.area_radius - 0.12, loc.name, ha="center", fontsize=9, color=color)
+    for chair in scene.chairs:
+        ax.add_patch(_circle(chair.center, chair.radius, CHAIR_COLOR, "-", fill=True))
+        ax.text(chair.center[0], chair.center[1], chair.name.replace("_", "\n"), ha="center", va="center", fontsize=6)
+
+
+def room_from_record(scene: Mapping) -> Scene:
+    """The drawable room of a run record's ``scene`` entry: its ``locations`` (name, centre, obstacle /
+    area / limit radius; no furniture outline) and, as chairs, its ``obstacles`` that are not locations."""
+    locations = tuple(
+        Location(str(loc["name"]), (float(loc["center"][0]), float(loc["center"][1])),
+                 LocationSpec("", (0.0, 0.0), float(loc["obstacle_radius"]), float(loc["area_radius"]),
+                              float(loc["limit_radius"]), 0.0))
+        for loc in scene["locations"])
+    names = {loc.name for loc in locations}
+    chairs = tuple(Circle(str(ob["name"]), (float(ob["center"][0]), float(ob["center"][1])), float(ob["radius"]))
+                   for ob in scene["obstacles"] if ob["name"] not in names)
+    return Scene(locations, chairs)
 
 
 def frame_room(ax, scene, legend_size: int = 8) -> None:
@@ -92,16 +130,7 @@ def plot_recording(recording: Recording, out: Path, frames: tuple[int, int] | No
     fig = Figure(figsize=(9, 8), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    for loc in scene.locations:
-        color = LOCATION_COLORS.get(loc.name, "k")
-        poly = footprint(loc.center, loc.yaw, loc.spec.footprint)
-        ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.6, zorder=2)
-        for radius, style in ((loc.obstacle_radius, "-"), (loc.area_radius, "--"), (loc.limit_radius, ":")):
-            ax.add_patch(_circle(loc.center, radius, color, style))
-        ax.text(loc.center[0], loc.center[1] - loc.area_radius - 0.12, loc.name, ha="center", fontsize=9, color=color)
-    for chair in scene.chairs:
-        ax.add_patch(_circle(chair.center, chair.radius, "#17becf", "-", fill=True))
-        ax.text(chair.center[0], chair.center[1], chair.name.replace("_", "\n"), ha="center", va="center", fontsize=6)
+    draw_room(ax, scene)
 
     xy = np.asarray(recording.human[a:b][:, [ix, iy]], dtype=float)
     step = max(1, len(xy) // 4000)

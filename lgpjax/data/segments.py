@@ -25,8 +25,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-import numpy as np
-
 from lgpjax.data import format as fmt
 from lgpjax.data.records import Recording
 
@@ -100,17 +98,6 @@ def _stretch(recording: Recording, task: str, start: int, end: int, all_carries:
     return TaskSegment(recording.name, start, end, task, objects, len(inside), inside, source, notes)
 
 
-def _location_of(point: np.ndarray, centers: dict[str, np.ndarray]) -> str | None:
-    from lgpjax.geometry.scene import LOCATION_SPECS
-
-    best, best_d = None, np.inf
-    for name, c in centers.items():
-        d = float(np.linalg.norm(point[:2] - c))
-        if d <= LOCATION_SPECS[name].area_radius and d < best_d:
-            best, best_d = name, d
-    return best
-
-
 def infer_stretches(recording: Recording) -> list[tuple[str, int, int]]:
     """``(task, start, end)`` stretches of a recording without task labels (see :func:`infer_stretches_noted`)."""
     return [(task, start, end) for task, start, end, _ in infer_stretches_noted(recording)]
@@ -141,17 +128,16 @@ def infer_stretches_noted(recording: Recording) -> list[tuple[str, int, int, tup
     * where a stretch starts: the instruction's onset is not in the files, so the idle time
       before the first carry is given to the stretch.
     """
-    from lgpjax.geometry.scene import LOCATION_SPECS
+    from lgpjax.geometry.scene import LOCATION_SPECS, Scene, make_location
 
-    centers = {
-        name: recording.objects[spec.body][0, :2] for name, spec in LOCATION_SPECS.items()
-    }
+    furniture = Scene(tuple(make_location(name, recording.objects[spec.body][0, :2])
+                            for name, spec in LOCATION_SPECS.items()))
     runs: list[tuple[str, list[Carry]]] = []
     undecided: list[tuple[Carry, str]] = []
     for c in carries(recording):
         traj = recording.objects[c.obj]
-        src = _location_of(traj[c.start, :3], centers)
-        dst = _location_of(traj[min(c.end, len(traj) - 1), :3], centers)
+        src = furniture.location_at(traj[c.start, :3])
+        dst = furniture.location_at(traj[min(c.end, len(traj) - 1), :3])
         kind = "set" if dst == "table" and src != "table" else "clear" if src == "table" and dst != "table" else None
         if kind is None or src is None or dst is None:
             if src is None or dst is None:

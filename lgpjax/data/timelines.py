@@ -20,6 +20,7 @@ import numpy as np
 from lgpjax.data import format as fmt
 from lgpjax.data.errors import DataError
 from lgpjax.data.records import Recording
+from lgpjax.geometry.regions import location_index, location_mask
 from lgpjax.geometry.scene import Scene
 
 
@@ -50,17 +51,22 @@ def _column(recording: Recording, name: str) -> np.ndarray:
     return recording.human[:, recording.human_columns.index(name)]
 
 
+def pelvis_from_base(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, offsets: dict[str, float]) -> np.ndarray:
+    """``[N, 2]``: the pelvis in the plane, the base translation ``(x, y)`` plus the fixed pelvis offset
+    ``o = (pelvisTransX, pelvisTransY)`` of ``offsets`` (0 where missing) turned by the base yaw:
+    ``(x + cos(yaw) o_x - sin(yaw) o_y, y + sin(yaw) o_x + cos(yaw) o_y)``."""
+    ox, oy = offsets.get("pelvisTransX", 0.0), offsets.get("pelvisTransY", 0.0)
+    return np.stack([x + np.cos(yaw) * ox - np.sin(yaw) * oy, y + np.sin(yaw) * ox + np.cos(yaw) * oy], axis=1)
+
+
 def pelvis_xy(recording: Recording, frames: np.ndarray | None = None) -> np.ndarray:
     """The human pelvis path in the plane ``[N, 2]`` at ``frames`` (all frames if None).
 
-    The base translation (``baseTransX/Y``) plus the fixed pelvis offset rotated by the base
-    yaw; the offset is ~1e-10 m in the real data, so this is the base position.
+    :func:`pelvis_from_base` of the base columns (``baseTransX/Y``, ``baseRotZ``); the offset is
+    ~1e-10 m in the real data, so this is the base position.
     """
     x, y = _column(recording, "baseTransX"), _column(recording, "baseTransY")
-    yaw = _column(recording, "baseRotZ")
-    ox = recording.fixed_offsets.get("pelvisTransX", 0.0)
-    oy = recording.fixed_offsets.get("pelvisTransY", 0.0)
-    path = np.stack([x + np.cos(yaw) * ox - np.sin(yaw) * oy, y + np.sin(yaw) * ox + np.cos(yaw) * oy], axis=1)
+    path = pelvis_from_base(x, y, _column(recording, "baseRotZ"), recording.fixed_offsets)
     return path if frames is None else path[np.asarray(frames)]
 
 
@@ -98,24 +104,15 @@ def human_carry_timeline(recording: Recording, frames: np.ndarray | None = None,
 def human_at_timeline(recording: Recording, scene: Scene,
                       frames: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """``human-at L`` for each location L of ``scene``: pelvis inside L's area circle, ``bool [N]``."""
-    p = pelvis_xy(recording, frames)
-    return {
-        loc.name: np.linalg.norm(p - np.asarray(loc.center), axis=1) <= loc.area_radius
-        for loc in scene.locations
-    }
+    held = location_mask(pelvis_xy(recording, frames), scene)  # [N, L]
+    return {loc.name: held[:, i] for i, loc in enumerate(scene.locations)}
 
 
 def object_location_timeline(recording: Recording, scene: Scene, names: tuple[str, ...] | None = None,
                              frames: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """For each object, the location whose area holds it (nearest centre), ``""`` if none: ``object [N]``."""
     names = tuple(fmt.MOVABLE_OBJECTS if names is None else names)
-    pos = object_positions(recording, names, frames)[..., :2]  # [N, k, 2]
-    centers = np.array([loc.center for loc in scene.locations])  # [L, 2]
-    radii = np.array([loc.area_radius for loc in scene.locations])
-    d = np.linalg.norm(pos[:, :, None, :] - centers[None, None], axis=-1)  # [N, k, L]
-    d = np.where(d <= radii, d, np.inf)
-    nearest = np.argmin(d, axis=-1)
-    inside = np.isfinite(np.min(d, axis=-1))
+    nearest = location_index(object_positions(recording, names, frames), scene)  # [N, k]
     loc_names = np.array([loc.name for loc in scene.locations] + [""], dtype=object)
-    idx = np.where(inside, nearest, len(scene.locations))
+    idx = np.where(nearest >= 0, nearest, len(scene.locations))
     return {n: loc_names[idx[:, i]] for i, n in enumerate(names)}

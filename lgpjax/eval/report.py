@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lgpjax.data.plot import draw_room, room_from_record
 from lgpjax.eval.config import ExperimentConfig
 from lgpjax.eval.metrics import PAPER_EXPERIMENT_A, PAPER_EXPERIMENT_B, segment_key
 from lgpjax.fileio import atomic_write_bytes, atomic_write_text, make_output_dir
@@ -84,18 +85,7 @@ def example_index(records: Sequence[dict], keys: list[tuple], modes: Sequence[st
 
 
 def _draw_scene(ax, scene: dict) -> None:
-    from matplotlib.patches import Circle
-
-    for loc in scene["locations"]:
-        c = loc["center"]
-        ax.add_patch(Circle(c, loc["obstacle_radius"], color="0.75", zorder=1))
-        ax.add_patch(Circle(c, loc["area_radius"], fill=False, ls="--", lw=0.6, color="0.5", zorder=1))
-        ax.add_patch(Circle(c, loc["limit_radius"], fill=False, ls=":", lw=0.8, color="0.3", zorder=1))
-        ax.text(c[0], c[1], loc["name"], ha="center", va="center", fontsize=7, zorder=2)
-    names = {loc["name"] for loc in scene["locations"]}
-    for ob in scene["obstacles"]:
-        if ob["name"] not in names:
-            ax.add_patch(Circle(ob["center"], ob["radius"], color="0.6", zorder=1))
+    draw_room(ax, room_from_record(scene), footprints=False)
     ax.set_aspect("equal")
     ax.set_xlim(-3.5, 3.5)
     ax.set_ylim(-3.5, 3.5)

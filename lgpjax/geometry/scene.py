@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lgpjax.errors import LgpjaxError
+from lgpjax.geometry.regions import location_index, nearest_circle_point
 
 WORLD_HALF_EXTENT = 3.5  # world box 7 m x 7 m centred at the origin
 ROBOT_RADIUS = 0.1
@@ -105,13 +106,9 @@ class Location:
         return np.asarray(self.center) + self.limit_radius * np.array([math.cos(a), math.sin(a)])
 
     def nearest_limit_point(self, previous: np.ndarray) -> np.ndarray:
-        """The ``nearest`` initial point: ``c + r_lim (p - c)/||p - c||`` for the previous waypoint ``p``."""
-        c = np.asarray(self.center, dtype=float)
-        d = np.asarray(previous, dtype=float) - c
-        n = float(np.linalg.norm(d))
-        if n < 1e-12:
-            return self.landmark()
-        return c + self.limit_radius * d / n
+        """The ``nearest`` initial point: ``c + r_lim (p - c)/||p - c||`` for the previous waypoint ``p``
+        (the landmark where ``p = c``)."""
+        return nearest_circle_point(previous, self.center, self.limit_radius, fallback=self.landmark())
 
     def contains(self, point: np.ndarray) -> bool:
         """True when ``||point - c|| <= r_area`` (2-D, extra coordinates ignored)."""
@@ -176,11 +173,8 @@ class Scene:
 
     def location_at(self, point: np.ndarray) -> str | None:
         """Name of the location whose area contains ``point`` (the nearest centre wins), else None."""
-        inside = [loc for loc in self.locations if loc.contains(point)]
-        if not inside:
-            return None
-        p = np.asarray(point, dtype=float)[:2]
-        return min(inside, key=lambda loc: float(np.linalg.norm(p - np.asarray(loc.center)))).name
+        i = int(location_index(point, self))
+        return None if i < 0 else self.locations[i].name
 
 
 def make_location(name: str, center: tuple[float, float], yaw: float = 0.0) -> Location:

@@ -29,6 +29,7 @@ import numpy as np
 
 from lgpjax.errors import ConfigError
 from lgpjax.geometry.forecast import HumanForecast
+from lgpjax.geometry.regions import location_index
 from lgpjax.nlp.problem import Obstacle
 from lgpjax.geometry.scene import Scene
 
@@ -66,10 +67,7 @@ def human_at(forecast: HumanForecast, scene: Scene) -> np.ndarray:
     """``bool [n]``: ``human-at L`` holds for some location ``L`` at each forecast step."""
     if forecast.n_steps == 0:
         return np.zeros((0,), bool)
-    centers = np.array([loc.center for loc in scene.locations], float)  # [L, 2]
-    radii = np.array([loc.area_radius for loc in scene.locations], float)
-    d = np.linalg.norm(forecast.positions[:, None, :] - centers[None], axis=-1)  # [n, L]
-    return np.any(d <= radii[None], axis=1)
+    return location_index(forecast.positions, scene) >= 0
 
 
 def human_at_onsets(forecast: HumanForecast, scene: Scene) -> np.ndarray:

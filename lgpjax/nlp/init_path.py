@@ -12,15 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lgpjax.geometry.regions import nearest_circle_point
 from lgpjax.nlp.problem import NLPProblem
-
-
-def nearest_circle_point(point: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
-    """The point of the circle ``(center, radius)`` closest to ``point`` (``center + (r, 0)`` if they coincide)."""
-    v = np.asarray(point, float) - np.asarray(center, float)
-    n = float(np.hypot(v[0], v[1]))
-    direction = np.array([1.0, 0.0]) if n == 0.0 else v / n
-    return np.asarray(center, float) + radius * direction
 
 
 def initial_path(problem: NLPProblem) -> np.ndarray:
