@@ -12,13 +12,15 @@ from lgpjax.cli import main
 from lgpjax.errors import ConfigError
 from lgpjax.eval import runner
 from lgpjax.eval.config import ExperimentConfig, ReportConfig
-from lgpjax.eval.metrics import reference_iou, summarize
+from lgpjax.eval.metrics import PAPER_EXPERIMENT_A, reference_iou, summarize
+from lgpjax.eval.report import HUMAN_COLOR, MODE_COLORS
 from lgpjax.fileio import OutputPathError
 from lgpjax.geometry.forecast import HumanForecast
 from lgpjax.lgp import NLPSettings, PlannerConfig, make_task
 from lgpjax.paths import configs_dir
 from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
+from report_checks import check_paths_figure_shows_the_robot, check_report_table, color_mask
 
 DOMAIN = load_domain(configs_dir() / "domains" / "set_table.pddl")
 SCENE = reference_scene()
@@ -90,12 +92,16 @@ def test_resume_after_an_interruption_loses_nothing_finished(tmp_path, monkeypat
             assert key in r, key
         assert r["success"], r["failure_reason"]
         assert r["task_time_reduction"] == pytest.approx(r["completion_steps"] * 12 / 1200)
-    # the report: markdown with the table, three PNG figures and a GIF with many frames
-    report = (out / "report.md").read_text()
-    assert "| success rate |" in report and "84.1 %" in report
-    for name in ("time_vs_skeleton_length", "time_vs_progress", "paths"):
-        with Image.open(out / "figures" / f"{name}.png") as image:
-            assert image.size[0] > 200
+    # the report: its table is the records' numbers (and the summary's) beside the paper's
+    check_report_table((out / "report.md").read_text(), records, summary, ["single", "dynamic"], PAPER_EXPERIMENT_A)
+    # the figures draw both modes (their colours are on them); the paths figure draws the robot paths where
+    # they are: mirrored paths move the modes' pixels to the other side
+    for name, alpha in (("time_vs_skeleton_length", 0.6), ("time_vs_progress", 0.5), ("paths", 1.0)):
+        for color in MODE_COLORS.values():
+            assert color_mask(out / "figures" / f"{name}.png", color, alpha).sum() > 10, (name, color)
+    assert color_mask(out / "figures" / "paths.png", HUMAN_COLOR).sum() > 5
+    of_segment = {r["mode"]: r for r in records if r["task"] == "a"}
+    check_paths_figure_shows_the_robot(of_segment, ["single", "dynamic"], MODE_COLORS, tmp_path)
     with Image.open(out / "animation.gif") as gif:
         assert gif.n_frames >= 9
 

@@ -20,7 +20,8 @@ from lgpjax.eval.config import (
     ReportConfig,
     load_experiment_config,
 )
-from lgpjax.eval.metrics import segment_key
+from lgpjax.eval.metrics import PAPER_EXPERIMENT_B, segment_key
+from lgpjax.eval.report import HUMAN_COLOR, MODE_COLORS, PREDICTED_COLOR
 from lgpjax.eval.prediction import PredictedHumans, PredictedRun, cut_after_carries
 from lgpjax.geometry.forecast import CarryInterval, HumanForecast
 from lgpjax.lgp import NLPSettings, PlannerConfig, make_task
@@ -31,6 +32,7 @@ from lgpjax.lgp.planner import ModeConfig
 from lgpjax.paths import configs_dir
 from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
+from report_checks import check_report_table, color_mask
 
 DOMAIN = load_domain(configs_dir() / "domains" / "set_table.pddl")
 
@@ -128,10 +130,17 @@ def test_experiment_b_records_resume_and_the_plan_reads_the_prediction(tiny_mode
     assert all(a == b for a, b in by_run.values())
     for seg in {k[:-1] for k in by_run}:
         assert by_run[(*seg, 0)][0] != by_run[(*seg, 1)][0]
-    report = (out / "report.md").read_text()
-    assert "paper single" in report and "91.2 %" in report and "0.34 ± 0.13" in report
-    for name in ("paths.png", "prediction_paths.png", "time_vs_progress.png"):
-        assert Image.open(out / "figures" / name).size[0] > 100
+    # the report's table: the records' numbers (and the summary's) beside the paper's Experiment B
+    check_report_table((out / "report.md").read_text(), records, summary, ["single", "dynamic"], PAPER_EXPERIMENT_B)
+    # the figures draw the actual human (red), the predictions (magenta) and the robots (the modes' colours)
+    figures = out / "figures"
+    for name in ("paths.png", "prediction_paths.png"):
+        assert color_mask(figures / name, HUMAN_COLOR).sum() > 20, name
+    assert color_mask(figures / "paths.png", PREDICTED_COLOR).sum() > 20
+    assert color_mask(figures / "prediction_paths.png", PREDICTED_COLOR, 0.7).sum() > 20
+    assert color_mask(figures / "paths.png", MODE_COLORS["single"]).sum() > 20
+    assert color_mask(figures / "paths.png", MODE_COLORS["dynamic"]).sum() > 20
+    assert color_mask(figures / "time_vs_progress.png", MODE_COLORS["dynamic"], 0.5).sum() > 10
     assert Image.open(out / "animation.gif").n_frames >= 3
 
     # resume: drop the last two records as a kill would have lost them; only those runs are redone

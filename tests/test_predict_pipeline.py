@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from lgpjax.cli import main
 from lgpjax.data.loader import load_dataset
@@ -104,10 +107,16 @@ def test_train_eval_rollout_from_the_command_line(trained, dataset, tmp_path, ca
     capsys.readouterr()
     assert main(["predict", "eval", "--config", str(trained), "--no-progress"]) == 0
     out = capsys.readouterr().out
-    assert "goal-conditioned" in out and "zero-velocity" in out and "7.99 vs 10.14" in out and "3.84 vs 12.56" in out
     ev = json.loads((work / "eval_report.json").read_text())
     assert ev["test_recordings"] == ["p6_1"] and set(ev["overall"]) == {"goal", "nogoal", "zero_velocity"}
-    assert ev["overall"]["zero_velocity"]["base_cm"] > 0
+    o = ev["overall"]
+    # the printed comparison is this run's: goal-conditioned vs unconditioned over all held-out windows
+    assert re.search(rf"joint-angle error +{o['goal']['joint_deg']:.2f} vs {o['nogoal']['joint_deg']:.2f} ", out)
+    assert re.search(rf"base-position error +{o['goal']['base_cm']:.2f} vs {o['nogoal']['base_cm']:.2f} ", out)
+    # the zero-velocity baseline recomputed here from the held-out windows (the last observed pose held)
+    joint, base = _zero_velocity_errors(config, dataset)
+    assert o["zero_velocity"]["joint_deg"] == pytest.approx(joint, rel=1e-6)
+    assert o["zero_velocity"]["base_cm"] == pytest.approx(base, rel=1e-6) and base > 1.0
 
     segments = find_segments(dataset["p6_1"])
     assert segments
@@ -115,10 +124,32 @@ def test_train_eval_rollout_from_the_command_line(trained, dataset, tmp_path, ca
     assert main(["predict", "rollout", "--config", str(trained), "--recording", "p6_1", "--segment", "0",
                  "--out", str(out_json), "--runs", "2"]) == 0
     doc = json.loads(out_json.read_text())
-    assert len(doc["runs"]) == 2 and out_json.with_suffix(".png").stat().st_size > 10_000
+    assert len(doc["runs"]) == 2
+    # the figure draws both predicted pelvis paths (tab10's first two colours) beside the recorded one (black)
+    with Image.open(out_json.with_suffix(".png")) as image:
+        rgb = np.asarray(image.convert("RGB"), dtype=int)
+    for color in ((31, 119, 180), (255, 127, 14), (0, 0, 0)):
+        assert np.all(np.abs(rgb - np.asarray(color)) <= 12, axis=-1).sum() > 50, color
     assert main(["predict", "rollout", "--config", str(trained), "--recording", "p6_1", "--segment", "99",
                  "--out", str(out_json)]) == 2
     assert "out of range" in capsys.readouterr().err
+
+
+def _zero_velocity_errors(config, dataset) -> tuple[float, float]:
+    """Mean joint-angle (deg) and base-position (cm) errors of holding the last observed pose, over the
+    held-out windows of every kind and their predicted steps, by a loop over windows and steps."""
+    windows = build_window_set(dataset, config.windows, GoalFK.create(), seed=config.train.seed + 1,
+                               splits=("test",))
+    n_obs = config.windows.observed_steps
+    joint, base = [], []
+    for kind in KINDS:
+        for poses in windows.test[kind].poses.astype(np.float64):
+            held = poses[n_obs]
+            for target in poses[n_obs + 1:]:
+                d = target[6:] - held[6:]
+                joint.append(np.degrees(np.mean(np.abs(np.angle(np.exp(1j * d))))))
+                base.append(100.0 * math.dist(target[:3], held[:3]))
+    return float(np.mean(joint)), float(np.mean(base))
 
 
 def test_rollout_timeline_is_consistent_with_its_trajectory(trained, dataset):
