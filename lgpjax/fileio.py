@@ -9,6 +9,8 @@
   never sees a partial file and an error leaves the old file as it was. The new file gets
   the old file's permission bits when it replaces one, else ``0o666 & ~umask`` — what
   ``open(path, "w")`` would give — not the ``0o600`` of :mod:`tempfile`.
+* :func:`read_input_bytes` reads an input file with a size limit, so a device such as
+  ``/dev/zero`` or a runaway file is refused instead of filling memory.
 * :func:`check_seed` validates a random seed for :func:`numpy.random.default_rng`.
 
 Every failure is an :class:`OutputPathError` (a :class:`~lgpjax.errors.ConfigError`): the
@@ -36,6 +38,10 @@ PathLike = str | os.PathLike[str]
 
 class OutputPathError(ConfigError):
     """An output path that must not or cannot be written (the message names the path and why)."""
+
+
+class InputFileError(ConfigError):
+    """An input file that cannot be read or is too large (the message names the path and why)."""
 
 
 def _umask() -> int:
@@ -236,6 +242,54 @@ def check_seed(seed: object, *, flag: str = "--seed") -> int:
     return seed
 
 
+def format_size(n: int) -> str:
+    """``n`` bytes as a short size (``4 MiB``, ``512 KiB``, ``17 bytes``)."""
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= scale:
+            value = n / scale
+            return f"{value:.0f} {unit}" if value == int(value) else f"{value:.1f} {unit}"
+    return f"{n} bytes"
+
+
+def read_input_bytes(path: PathLike, *, limit: int, what: str) -> bytes:
+    """The bytes of the input file ``path``, at most ``limit`` of them.
+
+    At most ``limit + 1`` bytes are read, so an endless source (``/dev/zero``, a pipe) or a
+    file far larger than any valid input costs at most ``limit`` bytes of memory.
+
+    Args:
+      path: the file.
+      limit: the largest accepted size in bytes.
+      what: what the file is, for messages (``"config"``, ``"PDDL file"``).
+
+    Raises:
+      InputFileError: the file is missing, a directory, unreadable or larger than ``limit``
+        (the message names the path and the reason).
+    """
+    source = Path(path)
+    try:
+        with open(source, "rb") as handle:
+            data = handle.read(limit + 1)
+    except FileNotFoundError:
+        raise InputFileError(f"{source}: no such {what}") from None
+    except IsADirectoryError:
+        raise InputFileError(f"{source}: is a directory, expected a {what}") from None
+    except OSError as error:
+        raise InputFileError(f"{source}: cannot read {what} ({error.strerror or error})") from None
+    if len(data) > limit:
+        raise InputFileError(f"{source}: larger than {format_size(limit)}, the limit for a {what}; not read further")
+    return data
+
+
+def decode_utf8(data: bytes, source: PathLike, what: str) -> str:
+    """``data`` decoded as UTF-8; an invalid byte is an :class:`InputFileError` naming the file and offset."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise InputFileError(f"{source}: {what} is not UTF-8 text (invalid byte 0x{data[error.start]:02x} "
+                             f"at byte offset {error.start})") from None
+
+
 def make_output_dir(path: PathLike) -> Path:
     """Create directory ``path`` (and parents) with the default directory mode; errors name the path."""
     target = Path(path)
@@ -247,6 +301,7 @@ def make_output_dir(path: PathLike) -> Path:
 
 
 __all__ = [
+    "InputFileError",
     "MAX_SEED",
     "OutputPathError",
     "atomic_write_bytes",
@@ -255,6 +310,9 @@ __all__ = [
     "check_output_path",
     "check_seed",
     "default_dir_mode",
+    "decode_utf8",
     "default_file_mode",
+    "format_size",
     "make_output_dir",
+    "read_input_bytes",
 ]

@@ -526,16 +526,34 @@ def _read_goal(r: _Reader, domain: Domain, objects: dict[str, str], node: Node, 
 # --------------------------------------------------------------------------- files
 
 
+MAX_PDDL_BYTES = 4 * 2**20
+"""Largest PDDL file read (4 MiB; the shipped domain and problems are a few KiB)."""
+
+
 def _read_text(path: str | Path) -> tuple[str, str]:
+    """The text of the PDDL file ``path`` (at most :data:`MAX_PDDL_BYTES`, UTF-8).
+
+    A file whose first character outside comments and white space is not ``(`` is refused
+    as "not a PDDL file" without quoting it (it may be any file a typo named).
+    """
+    from lgpjax.fileio import InputFileError, decode_utf8, read_input_bytes
     from lgpjax.symbolic.errors import SymbolicError
 
-    p = Path(path)
     try:
-        return p.read_text(encoding="utf-8"), str(path)
-    except FileNotFoundError:
-        raise SymbolicError(f"{path}: no such PDDL file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise SymbolicError(f"{path}: cannot read PDDL file ({error})") from None
+        text = decode_utf8(read_input_bytes(path, limit=MAX_PDDL_BYTES, what="PDDL file"), path, "PDDL file")
+    except InputFileError as error:
+        message = str(error)
+        if message.endswith("no such PDDL file"):
+            raise SymbolicError(f"{path}: no such PDDL file") from None
+        raise SymbolicError(message) from None
+    for line in text.splitlines():
+        stripped = line.split(";", 1)[0].strip()
+        if stripped:
+            if not stripped.startswith("("):
+                raise SymbolicError(f"{path}: not a PDDL file (its first statement does not start with "
+                                      "'(', as '(define ...)' does)")
+            break
+    return text, str(path)
 
 
 def load_domain(path: str | Path) -> Domain:
