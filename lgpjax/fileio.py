@@ -19,6 +19,7 @@ command line prints it on one line and exits with code 2.
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import tempfile
@@ -150,6 +151,20 @@ def check_output_path(
     return target
 
 
+_WRITE_HINTS = {
+    errno.EFBIG: "the file-size limit of this process, see `ulimit -f`",
+    errno.ENOSPC: "the file system is full",
+    errno.EDQUOT: "the disk quota is used up",
+}
+
+
+def write_failure(error: OSError) -> str:
+    """The reason of a failed write for a message: ``strerror`` plus what it usually means."""
+    reason = error.strerror or str(error)
+    hint = _WRITE_HINTS.get(error.errno)
+    return f"{reason}: {hint}" if hint else reason
+
+
 def _replace_mode(target: Path) -> int:
     """Permission bits for a file about to replace ``target``: the existing file's, else the default."""
     try:
@@ -197,7 +212,7 @@ def atomic_write_bytes(path: PathLike, data: bytes | Iterable[bytes]) -> Path:
         if isinstance(error, IsADirectoryError):
             raise OutputPathError(f"{target}: is a directory, expected a file name") from None
         if isinstance(error, OSError) and not isinstance(error, (BlockingIOError, InterruptedError)):
-            raise OutputPathError(f"{target}: cannot be written ({error.strerror or error})") from None
+            raise OutputPathError(f"{target}: cannot be written ({write_failure(error)})") from None
         raise
     return target
 
@@ -270,8 +285,6 @@ def read_input_bytes(path: PathLike, *, limit: int, what: str) -> bytes:
     try:
         with open(source, "rb") as handle:
             data = handle.read(limit + 1)
-    except FileNotFoundError:
-        raise InputFileError(f"{source}: no such {what}") from None
     except IsADirectoryError:
         raise InputFileError(f"{source}: is a directory, expected a {what}") from None
     except OSError as error:
@@ -288,6 +301,27 @@ def decode_utf8(data: bytes, source: PathLike, what: str) -> str:
     except UnicodeDecodeError as error:
         raise InputFileError(f"{source}: {what} is not UTF-8 text (invalid byte 0x{data[error.start]:02x} "
                              f"at byte offset {error.start})") from None
+
+
+def read_json_input(path: PathLike, *, what: str, limit: int = 16 * 2**20, kind: type = dict) -> object:
+    """The JSON document in ``path`` (at most ``limit`` bytes, UTF-8), which must be a ``kind``.
+
+    Raises:
+      InputFileError: unreadable, too large, not UTF-8, not JSON or not a ``kind`` (names the file).
+    """
+    import json
+
+    text = decode_utf8(read_input_bytes(path, limit=limit, what=what), path, what)
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InputFileError(f"{path}: {what} is not JSON ({error.msg} at line {error.lineno})") from None
+    except RecursionError:
+        raise InputFileError(f"{path}: {what} is nested too deeply") from None
+    if not isinstance(document, kind):
+        expected = {dict: "a JSON object", list: "a JSON list"}.get(kind, kind.__name__)
+        raise InputFileError(f"{path}: {what} must be {expected}, got {type(document).__name__}")
+    return document
 
 
 def make_output_dir(path: PathLike) -> Path:
@@ -315,4 +349,6 @@ __all__ = [
     "format_size",
     "make_output_dir",
     "read_input_bytes",
+    "read_json_input",
+    "write_failure",
 ]

@@ -277,9 +277,19 @@ def animation_gif(record: dict, path: Path, stride: int, fps: int) -> None:
         return [trail, robot_disc, human_disc, predicted_disc, title, *markers.values()]
 
     animation = FuncAnimation(fig, draw, frames=frames, blit=False)
-    tmp = path.with_name(f".{path.name}.partial.gif")
+    import os
+    import tempfile
+
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial.gif", dir=path.parent)  # a unique name
+    os.close(fd)
+    tmp = Path(name)
     try:
-        animation.save(tmp, writer=PillowWriter(fps=fps), dpi=70)
+        try:
+            animation.save(tmp, writer=PillowWriter(fps=fps), dpi=70)
+        except OSError as error:
+            from lgpjax.fileio import OutputPathError
+
+            raise OutputPathError(f"{tmp}: cannot be written ({error.strerror or error})") from None
         atomic_write_bytes(path, tmp.read_bytes())
     finally:
         tmp.unlink(missing_ok=True)

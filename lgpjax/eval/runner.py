@@ -11,9 +11,12 @@ Outputs in ``DIR``:
   each run finishes) and the device;
 * ``report.md`` with ``figures/*.png`` and ``animation.gif`` (:mod:`lgpjax.eval.report`).
 
-With ``resume`` the runs already in ``segments.jsonl`` are skipped (the settings must be
-those of ``config.json``); without it an existing ``segments.jsonl`` with results is an
-error, never overwritten.
+With ``resume`` the runs already in ``segments.jsonl`` are skipped; the settings must be
+those of ``config.json`` and the data and code those of ``identity.json``
+(:mod:`lgpjax.eval.identity`); without it an existing ``segments.jsonl`` with results is an
+error, never overwritten. Before anything is read or generated the settings are checked
+(:func:`lgpjax.eval.checks.check_experiment`) and ``DIR`` is locked
+(:mod:`lgpjax.eval.lock`): a second evaluation of the same ``DIR`` is refused at once.
 
 With ``prediction.enabled`` (Experiment B, :mod:`lgpjax.eval.prediction`) every selected
 segment runs once per prediction seed (a run is identified by its segment and its seed):
@@ -32,9 +35,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lgpjax.errors import ConfigError
+from lgpjax.eval.checks import check_experiment, experiment_inputs
 from lgpjax.eval.config import ExperimentConfig
+from lgpjax.eval.identity import IDENTITY_FILE, check_resume, data_fingerprint, require_identity, run_identity
+from lgpjax.eval.lock import output_lock
 from lgpjax.eval.metrics import segment_key, summarize
-from lgpjax.fileio import OutputPathError, atomic_write_text, check_output_path, make_output_dir
+from lgpjax.eval.records import ResultsFileError, append_record, read_records
+from lgpjax.fileio import OutputPathError, atomic_write_text, check_output_path, make_output_dir, read_json_input
 from lgpjax.lgp.dynamic import ground_truth_forecaster
 from lgpjax.lgp.lockstep import ShapeBucket, Timers, run_lockstep
 from lgpjax.lgp.task import SegmentTask
@@ -43,44 +50,6 @@ SEGMENTS_FILE = "segments.jsonl"
 CONFIG_FILE = "config.json"
 SUMMARY_FILE = "summary.json"
 TIMES_FILE = "stages.json"
-
-
-class ResultsFileError(ConfigError):
-    """``segments.jsonl`` cannot be used for a resume (the message names the file and line)."""
-
-
-def read_records(path: Path) -> list[dict]:
-    """The records of a ``segments.jsonl``; a last line cut off by a kill (no newline) is dropped from the file."""
-    if not path.exists():
-        return []
-    text = path.read_text(encoding="utf-8")
-    lines = text.split("\n")
-    records = []
-    for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError as error:
-            last = number == len(lines) and not text.endswith("\n")
-            if last:
-                kept = "\n".join(lines[: number - 1])
-                atomic_write_text(path, kept + ("\n" if kept else ""))
-                break
-            raise ResultsFileError(f"{path}:{number}: not a JSON record ({error.msg}); remove the line or "
-                                   "start a new --out directory") from None
-        if not isinstance(records[-1], dict) or "mode" not in records[-1] or "segment" not in records[-1]:
-            raise ResultsFileError(f"{path}:{number}: not a segment record (needs 'segment' and 'mode')")
-    return records
-
-
-def append_record(path: Path, record: dict) -> None:
-    """Append one JSON line and ``fsync`` it."""
-    line = json.dumps(record, separators=(",", ":")) + "\n"
-    with open(path, "a", encoding="utf-8") as handle:
-        handle.write(line)
-        handle.flush()
-        os.fsync(handle.fileno())
 
 
 def _comparable(settings: dict) -> dict:
@@ -123,6 +92,8 @@ def load_runs(config: ExperimentConfig, data_dir: str | Path | None = None, limi
     if limit is not None:
         segments = segments[:limit]
     counts = [s.n_carries for name in dataset for s in task_stretches(dataset[name]) if s.task in config.tasks]
+    if not segments:
+        raise ConfigError(_nothing_selected(config, directory, counts))
     domain = load_domain(config.domain_path())
     tasks = [ground_truth_task(domain, dataset[s.recording], s, config.human) for s in segments]
     if not prediction.enabled:
@@ -146,7 +117,27 @@ def device_description() -> str:
     return f"{devices[0].platform}: {devices[0].device_kind} x{len(devices)} (host {platform.machine()}, {os.cpu_count()} cores)"
 
 
-def run_experiment(
+def run_experiment(config: ExperimentConfig, out_dir: str | Path, **options) -> dict:
+    """Check ``config``, lock ``out_dir`` and run the experiment into it; returns the summary.
+
+    The settings are checked (:func:`lgpjax.eval.checks.check_experiment`) and the output
+    path against every input (config file, data directory, domain, predictor files) before
+    anything is read or generated; then ``out_dir`` is locked for the whole run
+    (:func:`lgpjax.eval.lock.output_lock`). ``options`` are those of :func:`_run_experiment`.
+    """
+    limit = options.get("limit")
+    if limit is not None and limit < 1:
+        raise ConfigError(f"--limit must be >= 1, got {limit}")
+    config_path = options.get("config_path")
+    check_experiment(config, source=str(config_path) if config_path else "config")
+    out = Path(out_dir)
+    data = _data_input(config, options.get("data_dir")) if options.get("tasks") is None else None
+    check_output_path(out, inputs=[config_path, data, *experiment_inputs(config)], kind="dir", flag="--out")
+    with output_lock(out):
+        return _run_experiment(config, out, **options)
+
+
+def _run_experiment(
     config: ExperimentConfig,
     out_dir: str | Path,
     *,
@@ -183,21 +174,21 @@ def run_experiment(
         segment, seed)`` of the predictor's rollout (:func:`load_runs`).
       model: the trained predictor (default: :func:`lgpjax.eval.prediction.load_model`).
     """
-    if limit is not None and limit < 1:
-        raise ConfigError(f"--limit must be >= 1, got {limit}")
     out = Path(out_dir)
-    check_output_path(out, inputs=[config_path, _data_input(config, data_dir)], kind="dir", flag="--out")
     results = out / SEGMENTS_FILE
     settings = json.loads(json.dumps(config.to_json()))  # tuples as lists, as config.json holds them
-    if results.exists() and results.stat().st_size > 0 and not resume:
+    if results.is_dir():
+        raise ResultsFileError(f"--out {out}: {results} is a directory, not a results file; move it away "
+                               "or choose another directory")
+    has_results = results.exists() and results.stat().st_size > 0
+    if has_results and not resume:
         raise OutputPathError(f"--out {out}: {results} already holds results; pass --resume to continue them "
                               "or choose another directory")
     previous = out / CONFIG_FILE
+    if resume and (has_results or previous.exists()):
+        require_identity(out, previous, out / IDENTITY_FILE)
     if resume and previous.exists():
-        try:
-            old = json.loads(previous.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as error:
-            raise ResultsFileError(f"{previous}: not JSON ({error.msg})") from None
+        old = read_json_input(previous, what="settings file")
         if _comparable(old) != _comparable(settings):
             changed = sorted(k for k in set(old) | set(settings) if k != "report" and old.get(k) != settings.get(k))
             raise ConfigError(f"--resume {out}: the settings differ from {previous} (changed: {', '.join(changed)}); "
@@ -207,7 +198,16 @@ def run_experiment(
     wall_start = time.perf_counter()
     with timers.stage("data"):
         if tasks is None:
-            tasks, counts, directory, sources = load_runs(config, data_dir, limit)
+            from lgpjax.data.cache import resolve_data_dir
+
+            directory = Path(resolve_data_dir(data_dir if data_dir is not None else config.data_dir, seed=config.seed))
+            identity = run_identity(data_fingerprint(directory))
+        else:
+            identity = run_identity(_given_tasks_fingerprint(tasks))
+        if resume and (out / IDENTITY_FILE).exists():
+            check_resume(out, out / IDENTITY_FILE, identity)
+        if tasks is None:
+            tasks, counts, directory, sources = load_runs(config, directory, limit)
         else:
             tasks = list(tasks)[:limit] if limit is not None else list(tasks)
             counts, directory = [len(t.objects) for t in tasks], Path("<given tasks>")
@@ -219,6 +219,7 @@ def run_experiment(
                                       f"the tasks {missing[:3]}")
     make_output_dir(out)
     atomic_write_text(previous, json.dumps(settings, indent=1) + "\n")
+    atomic_write_text(out / IDENTITY_FILE, json.dumps(identity, indent=1) + "\n")
     done = {(segment_key(r), r["mode"]) for r in read_records(results)} if resume else set()
     log(f"data: {directory} ({len(tasks)} {'runs' if config.prediction.enabled else 'segments'}); modes: "
         f"{', '.join(m.name for m in config.modes)}; {len(done)} runs already in {results}")
@@ -281,12 +282,15 @@ def _previous_times(path: Path, resume: bool) -> dict | None:
     """The stage times of earlier invocations (``stages.json``) when resuming."""
     if not (resume and path.exists()):
         return None
-    try:
-        old = json.loads(path.read_text(encoding="utf-8"))
-        old["stages"]["seconds"], old["wall_s"]  # noqa: B018 - shape check
-        return old
-    except (json.JSONDecodeError, KeyError, TypeError):
-        raise ResultsFileError(f"{path}: not a stage-times record; remove it to start the sums anew") from None
+    old = read_json_input(path, what="stage-times record")
+    stages = old.get("stages")
+    if (not isinstance(stages, dict) or not isinstance(stages.get("seconds"), dict)
+            or not isinstance(old.get("wall_s"), (int, float)) or isinstance(old.get("wall_s"), bool)
+            or not all(isinstance(v, (int, float)) for v in stages["seconds"].values())
+            or not all(isinstance(v, (int, float)) for k, v in stages.items() if k != "seconds")
+            or not isinstance(old.get("invocations", 1), int)):
+        raise ResultsFileError(f"{path}: not a stage-times record; remove it to start the sums anew")
+    return old
 
 
 def _write_times(path: Path, previous: dict | None, wall: float, timers: Timers) -> dict:
@@ -309,6 +313,27 @@ def _data_input(config: ExperimentConfig, data_dir: str | Path | None) -> Path:
     if chosen is None:
         chosen = os.environ.get(DATA_DIR_ENV) or default_dataset_dir(config.seed)
     return Path(chosen)
+
+
+def _nothing_selected(config: ExperimentConfig, directory: Path, counts: list[int]) -> str:
+    """Why no segment of ``directory`` was selected (for the error)."""
+    tasks = ", ".join(config.tasks)
+    if not counts:
+        return f"no segment selected: {directory} has no stretch of the tasks {tasks}"
+    if config.prediction.enabled:
+        return (f"no segment selected: prediction.segments {config.prediction.segments!r} chose none of the "
+                f"segments of {directory}")
+    return (f"no segment selected: none of the {len(counts)} stretches of {tasks} in {directory} has "
+            f"{config.min_carries} to {config.max_carries} carries (they have {min(counts)} to {max(counts)})")
+
+
+def _given_tasks_fingerprint(tasks) -> dict:
+    """The data fingerprint of tasks given in code: their names (there is no data directory)."""
+    import hashlib
+
+    names = sorted(t.name for t in tasks)
+    return {"dir": "<given tasks>", "files": len(names), "bytes": 0,
+            "sha256": hashlib.sha256("\n".join(names).encode()).hexdigest()}
 
 
 def _task_key(task: SegmentTask) -> tuple:

@@ -543,7 +543,7 @@ def _read_text(path: str | Path) -> tuple[str, str]:
         text = decode_utf8(read_input_bytes(path, limit=MAX_PDDL_BYTES, what="PDDL file"), path, "PDDL file")
     except InputFileError as error:
         message = str(error)
-        if message.endswith("no such PDDL file"):
+        if not Path(path).exists() and not Path(path).is_symlink():
             raise SymbolicError(f"{path}: no such PDDL file") from None
         raise SymbolicError(message) from None
     for line in text.splitlines():

@@ -1,0 +1,141 @@
+"""What a run of ``lgpjax eval`` is, stored beside its results and checked before a resume.
+
+``DIR/identity.json`` holds, besides the settings kept in ``DIR/config.json``:
+
+* ``data``: the data directory (resolved path) and a fingerprint of its recordings: the
+  count, total size and one SHA-256 over every regular file's relative path, size and
+  content SHA-256, in path order;
+* ``code``: the package version and a SHA-256 over the source of the modules that make
+  the records (every ``.py`` file of ``lgpjax`` and ``predict`` except the report and
+  viewer modules, which only draw finished records), with each file's digest so that a
+  mismatch names the files that changed.
+
+:func:`check_resume` refuses a resume whose data fingerprint or code differs (the data
+directory may move: the same recordings under another path are the same data), and a
+directory that has results but no identity or no settings (nothing to compare with).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from lgpjax.errors import ConfigError
+from lgpjax.fileio import decode_utf8, read_input_bytes
+
+IDENTITY_FILE = "identity.json"
+FORMAT = 1
+MAX_IDENTITY_BYTES = 4 * 2**20
+_SKIPPED_SOURCES = ("report", "viewer")
+
+
+def _file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def data_fingerprint(directory: Path) -> dict:
+    """``{"dir", "files", "bytes", "sha256"}`` of the regular files under ``directory`` (module docstring).
+
+    Raises:
+      ConfigError: a file cannot be read (the message names it).
+    """
+    directory = Path(directory)
+    digest = hashlib.sha256()
+    count = total = 0
+    files = sorted(p for p in directory.rglob("*") if p.is_file() and not p.name.startswith("."))
+    for path in files:
+        try:
+            size = path.stat().st_size
+            content = _file_digest(path)
+        except OSError as error:
+            raise ConfigError(f"{path}: cannot read the data file ({error.strerror or error})") from None
+        digest.update(f"{path.relative_to(directory).as_posix()}\0{size}\0{content}\n".encode())
+        count += 1
+        total += size
+    return {"dir": str(directory.resolve()), "files": count, "bytes": total, "sha256": digest.hexdigest()}
+
+
+def code_fingerprint() -> dict:
+    """``{"version", "sha256", "files"}``: the package version and the digests of the record-making source."""
+    import lgpjax
+    import predict
+
+    files = {}
+    for package in (lgpjax, predict):
+        root = Path(package.__file__).parent
+        for path in sorted(root.rglob("*.py")):
+            if path.parent.name == "eval" and path.name.startswith(_SKIPPED_SOURCES):
+                continue
+            files[f"{root.name}/{path.relative_to(root).as_posix()}"] = _file_digest(path)[:16]
+    digest = hashlib.sha256("".join(f"{k}\0{v}\n" for k, v in files.items()).encode()).hexdigest()
+    return {"version": lgpjax.__version__, "sha256": digest, "files": files}
+
+
+def run_identity(data: dict) -> dict:
+    """The identity document of a run on the data of fingerprint ``data`` with this code."""
+    return {"format": FORMAT, "data": data, "code": code_fingerprint()}
+
+
+def read_identity(path: Path) -> dict:
+    """The identity document in ``path``.
+
+    Raises:
+      ConfigError: unreadable, not UTF-8 / JSON, or not an identity document (names the file).
+    """
+    text = decode_utf8(read_input_bytes(path, limit=MAX_IDENTITY_BYTES, what="identity file"), path, "identity file")
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ConfigError(f"{path}: not JSON ({error.msg} at line {error.lineno})") from None
+    if (not isinstance(document, dict) or not isinstance(document.get("data"), dict)
+            or not isinstance(document.get("code"), dict)):
+        raise ConfigError(f"{path}: not a run identity (needs the objects 'data' and 'code')")
+    return document
+
+
+def check_resume(out: Path, stored_path: Path, current: dict) -> None:
+    """Refuse resuming ``out`` when the identity stored in ``stored_path`` differs from ``current``.
+
+    Raises:
+      ConfigError: naming what differs (the data directories and fingerprints, the code
+        version or up to three changed source files) and how to go on.
+    """
+    stored = read_identity(stored_path)
+    how = "resume with the data and code that started the run, or start over with another --out"
+    old, new = stored["data"], current["data"]
+    if old.get("sha256") != new.get("sha256"):
+        raise ConfigError(f"--resume {out}: the data differs from the run's ({new.get('dir')}: {new.get('files')} "
+                          f"files, fingerprint {str(new.get('sha256'))[:12]}; the run used {old.get('dir')}: "
+                          f"{old.get('files')} files, fingerprint {str(old.get('sha256'))[:12]}); {how}")
+    old, new = stored["code"], current["code"]
+    if old.get("version") != new.get("version"):
+        raise ConfigError(f"--resume {out}: the run was made by lgpjax {old.get('version')}, this is "
+                          f"{new.get('version')}; {how}")
+    if old.get("sha256") != new.get("sha256"):
+        before = old.get("files") if isinstance(old.get("files"), dict) else {}
+        after = new["files"]
+        changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+        shown = ", ".join(changed[:3]) + (f" and {len(changed) - 3} more" if len(changed) > 3 else "")
+        raise ConfigError(f"--resume {out}: the code differs from the run's (changed: {shown or 'unknown'}); {how}")
+
+
+def require_identity(out: Path, settings_path: Path, identity_path: Path) -> None:
+    """Refuse a resume of ``out`` that has results but lacks its settings or identity file.
+
+    Raises:
+      ConfigError: naming the missing file and how to start over.
+    """
+    for path in (settings_path, identity_path):
+        if not path.exists():
+            raise ConfigError(f"--resume {out}: {path.name} is missing, so the run's settings, data and code cannot "
+                              f"be checked; start over with another --out (or remove {out / 'segments.jsonl'} to "
+                              "start again in this directory)")
+
+
+__all__ = ["IDENTITY_FILE", "check_resume", "code_fingerprint", "data_fingerprint", "read_identity",
+           "require_identity", "run_identity"]
