@@ -7,7 +7,9 @@ JAX is imported by the handlers that need it.
 
 Any :class:`lgpjax.errors.LgpjaxError` becomes one line on stderr and exit code 2.
 Anything else that escapes a handler is a bug, not bad input: it is reported on one line
-as an internal error with exit code 1 (``LGPJAX_TRACEBACK=1`` shows the traceback);
+as an internal error with exit code 1 (``LGPJAX_TRACEBACK=1`` shows the traceback), except a
+write that hit a limit of the machine (the file-size limit of ``ulimit -f``, a full disk or
+quota), which is bad circumstance, not a bug: one line with the reason and exit code 2;
 running out of memory is reported the same way. Ctrl-C (SIGINT) prints ``lgpjax: interrupted`` and exits with 130. When the process is
 the command line itself (``main()`` called without ``argv``: the console script and
 ``python -m lgpjax``), it then ends with :func:`os._exit` instead of a normal
@@ -20,6 +22,7 @@ temporary ones are removed while the interrupt unwinds; stdout and stderr are fl
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import os
 import sys
@@ -86,12 +89,21 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     except Exception as error:  # a bug: one line, the traceback on request
+        if isinstance(error, OSError) and error.errno in _WRITE_LIMITS:  # a full disk, ulimit -f: not a bug
+            from lgpjax.fileio import write_failure
+
+            where = f"{error.filename}: " if error.filename else ""
+            print(f"lgpjax {args.command}: error: {where}a write failed ({write_failure(error)})", file=sys.stderr)
+            return 2
         if os.environ.get("LGPJAX_TRACEBACK"):
             raise
         message = " ".join(str(error).split())[:500]
         print(f"lgpjax {args.command}: internal error: {type(error).__name__}: {message} "
               "(a bug; LGPJAX_TRACEBACK=1 shows the traceback)", file=sys.stderr)
         return 1
+
+
+_WRITE_LIMITS = (errno.EFBIG, errno.ENOSPC, errno.EDQUOT)
 
 
 def _hard_exit(code: int) -> None:

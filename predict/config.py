@@ -239,6 +239,9 @@ class PredictConfig:
     def __post_init__(self) -> None:
         if not self.name or "/" in self.name:
             raise ConfigError(f"name must be a non-empty string without '/', got {self.name!r}")
+        from lgpjax.config import check_finite
+
+        check_finite(self, source="predict config")  # .inf / .nan: the YAML loader refuses them already
 
     def resolved_workdir(self) -> Path:
         """``workdir``, or ``cache_dir() / "predict" / name``."""

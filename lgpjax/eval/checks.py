@@ -36,9 +36,9 @@ def check_tasks(config: ExperimentConfig) -> None:
                           f"{', '.join(TASKS)}")
     unknown = [t for t in config.tasks if t not in TASKS]
     if unknown:
-        raise ConfigError(f"tasks: {', '.join(repr(t) for t in unknown[:5])} "
-                          f"{'is not a known task' if len(unknown) == 1 else 'are not known tasks'}, so no "
-                          f"segment can be selected from them; known: {', '.join(TASKS)}")
+        raise ConfigError(f"tasks: unknown {'task' if len(unknown) == 1 else 'tasks'} "
+                          f"{', '.join(repr(t) for t in unknown[:5])} (no segment can be selected); "
+                          f"known: {', '.join(TASKS)}")
     if len(set(config.tasks)) != len(config.tasks):
         raise ConfigError(f"tasks names a task twice: {list(config.tasks)}")
 
