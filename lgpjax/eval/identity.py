@@ -5,6 +5,8 @@
 * ``data``: the data directory (resolved path) and a fingerprint of its recordings: the
   count, total size and one SHA-256 over every regular file's relative path, size and
   content SHA-256, in path order;
+* ``predictor`` (Experiment B only): a SHA-256 of the predictor's resolved settings (the
+  file ``prediction.model_config`` names may change under the same name);
 * ``code``: the package version and a SHA-256 over the source of the modules that make
   the records (every ``.py`` file of ``lgpjax`` and ``predict`` except the report and
   viewer modules, which only draw finished records), with each file's digest so that a
@@ -76,9 +78,13 @@ def code_fingerprint() -> dict:
     return {"version": lgpjax.__version__, "sha256": digest, "files": files}
 
 
-def run_identity(data: dict) -> dict:
-    """The identity document of a run on the data of fingerprint ``data`` with this code."""
-    return {"format": FORMAT, "data": data, "code": code_fingerprint()}
+def run_identity(data: dict, predictor: dict | None = None) -> dict:
+    """The identity document of a run on the data of fingerprint ``data`` with this code
+    (and, for Experiment B, the predictor's resolved settings ``predictor``)."""
+    identity = {"format": FORMAT, "data": data, "code": code_fingerprint()}
+    if predictor is not None:
+        identity["predictor"] = {"sha256": hashlib.sha256(json.dumps(predictor, sort_keys=True).encode()).hexdigest()}
+    return identity
 
 
 def read_identity(path: Path) -> dict:
@@ -112,6 +118,9 @@ def check_resume(out: Path, stored_path: Path, current: dict) -> None:
         raise ConfigError(f"--resume {out}: the data differs from the run's ({new.get('dir')}: {new.get('files')} "
                           f"files, fingerprint {str(new.get('sha256'))[:12]}; the run used {old.get('dir')}: "
                           f"{old.get('files')} files, fingerprint {str(old.get('sha256'))[:12]}); {how}")
+    if stored.get("predictor") != current.get("predictor"):
+        raise ConfigError(f"--resume {out}: the predictor's settings differ from the run's (the file named by "
+                          f"prediction.model_config changed, or prediction was switched); {how}")
     old, new = stored["code"], current["code"]
     if old.get("version") != new.get("version"):
         raise ConfigError(f"--resume {out}: the run was made by lgpjax {old.get('version')}, this is "

@@ -41,6 +41,10 @@ _OPTIONAL: dict[str, tuple] = {
     "human_path": (list,),
     "scene": (dict,),
     "robot_done_step": (int, type(None)),
+    "min_clearance": (dict,),
+    "object_paths": (dict,),
+    "prediction": (dict,),
+    "prediction_error_m": (dict,),
 }
 _ITEMS: dict[str, tuple] = {"symbolic_plan_times": _NUMBER, "nlp": (dict,), "collisions": (dict,), "searches": (dict,)}
 

@@ -185,7 +185,7 @@ def _run_experiment(
         raise OutputPathError(f"--out {out}: {results} already holds results; pass --resume to continue them "
                               "or choose another directory")
     previous = out / CONFIG_FILE
-    if resume and (has_results or previous.exists()):
+    if resume and has_results:  # results without settings or identity: nothing to check them against
         require_identity(out, previous, out / IDENTITY_FILE)
     if resume and previous.exists():
         old = read_json_input(previous, what="settings file")
@@ -201,9 +201,9 @@ def _run_experiment(
             from lgpjax.data.cache import resolve_data_dir
 
             directory = Path(resolve_data_dir(data_dir if data_dir is not None else config.data_dir, seed=config.seed))
-            identity = run_identity(data_fingerprint(directory))
+            identity = run_identity(data_fingerprint(directory), _predictor_settings(config))
         else:
-            identity = run_identity(_given_tasks_fingerprint(tasks))
+            identity = run_identity(_given_tasks_fingerprint(tasks), _predictor_settings(config))
         if resume and (out / IDENTITY_FILE).exists():
             check_resume(out, out / IDENTITY_FILE, identity)
         if tasks is None:
@@ -325,6 +325,16 @@ def _nothing_selected(config: ExperimentConfig, directory: Path, counts: list[in
                 f"segments of {directory}")
     return (f"no segment selected: none of the {len(counts)} stretches of {tasks} in {directory} has "
             f"{config.min_carries} to {config.max_carries} carries (they have {min(counts)} to {max(counts)})")
+
+
+def _predictor_settings(config: ExperimentConfig) -> dict | None:
+    """The predictor's resolved settings with ``prediction.enabled`` (else None)."""
+    if not config.prediction.enabled:
+        return None
+    from predict.config import load_predict_config
+
+    path = config.prediction.model_config
+    return load_predict_config(Path(path) if path else None).to_json()
 
 
 def _given_tasks_fingerprint(tasks) -> dict:
