@@ -9,6 +9,8 @@
   never sees a partial file and an error leaves the old file as it was. The new file gets
   the old file's permission bits when it replaces one, else ``0o666 & ~umask`` — what
   ``open(path, "w")`` would give — not the ``0o600`` of :mod:`tempfile`.
+* :func:`read_input_bytes` reads an input file with a size limit, so a device such as
+  ``/dev/zero`` or a runaway file is refused instead of filling memory.
 * :func:`check_seed` validates a random seed for :func:`numpy.random.default_rng`.
 
 Every failure is an :class:`OutputPathError` (a :class:`~lgpjax.errors.ConfigError`): the
@@ -17,6 +19,7 @@ command line prints it on one line and exits with code 2.
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import tempfile
@@ -36,6 +39,10 @@ PathLike = str | os.PathLike[str]
 
 class OutputPathError(ConfigError):
     """An output path that must not or cannot be written (the message names the path and why)."""
+
+
+class InputFileError(ConfigError):
+    """An input file that cannot be read or is too large (the message names the path and why)."""
 
 
 def _umask() -> int:
@@ -144,6 +151,20 @@ def check_output_path(
     return target
 
 
+_WRITE_HINTS = {
+    errno.EFBIG: "the file-size limit of this process, see `ulimit -f`",
+    errno.ENOSPC: "the file system is full",
+    errno.EDQUOT: "the disk quota is used up",
+}
+
+
+def write_failure(error: OSError) -> str:
+    """The reason of a failed write for a message: ``strerror`` plus what it usually means."""
+    reason = error.strerror or str(error)
+    hint = _WRITE_HINTS.get(error.errno)
+    return f"{reason}: {hint}" if hint else reason
+
+
 def _replace_mode(target: Path) -> int:
     """Permission bits for a file about to replace ``target``: the existing file's, else the default."""
     try:
@@ -191,7 +212,7 @@ def atomic_write_bytes(path: PathLike, data: bytes | Iterable[bytes]) -> Path:
         if isinstance(error, IsADirectoryError):
             raise OutputPathError(f"{target}: is a directory, expected a file name") from None
         if isinstance(error, OSError) and not isinstance(error, (BlockingIOError, InterruptedError)):
-            raise OutputPathError(f"{target}: cannot be written ({error.strerror or error})") from None
+            raise OutputPathError(f"{target}: cannot be written ({write_failure(error)})") from None
         raise
     return target
 
@@ -236,6 +257,73 @@ def check_seed(seed: object, *, flag: str = "--seed") -> int:
     return seed
 
 
+def format_size(n: int) -> str:
+    """``n`` bytes as a short size (``4 MiB``, ``512 KiB``, ``17 bytes``)."""
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= scale:
+            value = n / scale
+            return f"{value:.0f} {unit}" if value == int(value) else f"{value:.1f} {unit}"
+    return f"{n} bytes"
+
+
+def read_input_bytes(path: PathLike, *, limit: int, what: str) -> bytes:
+    """The bytes of the input file ``path``, at most ``limit`` of them.
+
+    At most ``limit + 1`` bytes are read, so an endless source (``/dev/zero``, a pipe) or a
+    file far larger than any valid input costs at most ``limit`` bytes of memory.
+
+    Args:
+      path: the file.
+      limit: the largest accepted size in bytes.
+      what: what the file is, for messages (``"config"``, ``"PDDL file"``).
+
+    Raises:
+      InputFileError: the file is missing, a directory, unreadable or larger than ``limit``
+        (the message names the path and the reason).
+    """
+    source = Path(path)
+    try:
+        with open(source, "rb") as handle:
+            data = handle.read(limit + 1)
+    except IsADirectoryError:
+        raise InputFileError(f"{source}: is a directory, expected a {what}") from None
+    except OSError as error:
+        raise InputFileError(f"{source}: cannot read {what} ({error.strerror or error})") from None
+    if len(data) > limit:
+        raise InputFileError(f"{source}: larger than {format_size(limit)}, the limit for a {what}; not read further")
+    return data
+
+
+def decode_utf8(data: bytes, source: PathLike, what: str) -> str:
+    """``data`` decoded as UTF-8; an invalid byte is an :class:`InputFileError` naming the file and offset."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise InputFileError(f"{source}: {what} is not UTF-8 text (invalid byte 0x{data[error.start]:02x} "
+                             f"at byte offset {error.start})") from None
+
+
+def read_json_input(path: PathLike, *, what: str, limit: int = 16 * 2**20, kind: type = dict) -> object:
+    """The JSON document in ``path`` (at most ``limit`` bytes, UTF-8), which must be a ``kind``.
+
+    Raises:
+      InputFileError: unreadable, too large, not UTF-8, not JSON or not a ``kind`` (names the file).
+    """
+    import json
+
+    text = decode_utf8(read_input_bytes(path, limit=limit, what=what), path, what)
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InputFileError(f"{path}: {what} is not JSON ({error.msg} at line {error.lineno})") from None
+    except RecursionError:
+        raise InputFileError(f"{path}: {what} is nested too deeply") from None
+    if not isinstance(document, kind):
+        expected = {dict: "a JSON object", list: "a JSON list"}.get(kind, kind.__name__)
+        raise InputFileError(f"{path}: {what} must be {expected}, got {type(document).__name__}")
+    return document
+
+
 def make_output_dir(path: PathLike) -> Path:
     """Create directory ``path`` (and parents) with the default directory mode; errors name the path."""
     target = Path(path)
@@ -247,6 +335,7 @@ def make_output_dir(path: PathLike) -> Path:
 
 
 __all__ = [
+    "InputFileError",
     "MAX_SEED",
     "OutputPathError",
     "atomic_write_bytes",
@@ -255,6 +344,11 @@ __all__ = [
     "check_output_path",
     "check_seed",
     "default_dir_mode",
+    "decode_utf8",
     "default_file_mode",
+    "format_size",
     "make_output_dir",
+    "read_input_bytes",
+    "read_json_input",
+    "write_failure",
 ]
