@@ -93,11 +93,14 @@ def test_resume_after_an_interruption_loses_nothing_finished(tmp_path, monkeypat
     # the report: markdown with the table, three PNG figures and a GIF with many frames
     report = (out / "report.md").read_text()
     assert "| success rate |" in report and "84.1 %" in report
-    for name in ("time_vs_skeleton_length", "time_vs_progress", "paths"):
+    for name in ("planning_moments", "time_vs_progress", "paths"):
         with Image.open(out / "figures" / f"{name}.png") as image:
             assert image.size[0] > 200
     with Image.open(out / "animation.gif") as gif:
         assert gif.n_frames >= 9
+    from lgpjax.eval.viewer import embedded_data  # the viewer page: every run (tests/test_viewer.py)
+
+    assert len(embedded_data((out / "index.html").read_text())["runs"]) == len(records)
 
 
 def test_existing_results_are_never_overwritten_and_resume_needs_the_same_settings(tmp_path):

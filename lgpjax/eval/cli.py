@@ -31,6 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--unbatched", action="store_true", help="run one segment at a time (the batching baseline)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
+    from lgpjax.eval import viewer_cli
+
+    viewer_cli.register(subparsers)
 
 
 def run(args: argparse.Namespace) -> int:

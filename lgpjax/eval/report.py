@@ -2,9 +2,10 @@
 
 Figures (matplotlib, Agg backend), in ``DIR/figures/``:
 
-* ``time_vs_skeleton_length.png``: per search (a planning moment that ranked and solved
-  candidates), the total time (ranking share + solves) and the NLPs solved until the
-  first feasible one, against the skeleton length;
+* ``planning_moments.png``: per planning moment (a step at which runs ranked, solved or
+  re-solved NLPs; in lockstep one moment holds every run of the step), the NLPs solved
+  and the wall time of its NLP calls; per search, the NLPs solved until the first
+  feasible one against the skeleton length (:func:`figure_planning_moments`);
 * ``time_vs_progress.png``: per planning moment of the re-planning modes (searches and
   re-solves), the time and the remaining skeleton length against task progress
   (step / completion step of its run);
@@ -14,8 +15,9 @@ Figures (matplotlib, Agg backend), in ``DIR/figures/``:
 * ``prediction_paths.png`` (Experiment B): per evaluated segment, the actual human's path,
   the predicted paths of every seed and the robot's path of one run;
 
-and ``DIR/animation.gif``: the same segment over time, robot, human and objects moving
-(and the predicted human beside the real one, a dashed magenta circle).
+``DIR/animation.gif``: the same segment over time, robot, human and objects moving
+(and the predicted human beside the real one, a dashed magenta circle); and
+``DIR/index.html``, the interactive page of every run (:mod:`lgpjax.eval.viewer`).
 """
 
 from __future__ import annotations
@@ -168,27 +170,59 @@ def figure_prediction_paths(records: Sequence[dict], mode: str, path: Path) -> N
     plt.close(fig)
 
 
-def figure_time_vs_length(records: Sequence[dict], modes: Sequence[str], path: Path) -> None:
-    """Total time and NLPs solved per search against the skeleton length."""
-    plt = _pyplot()
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    for mode in modes:
-        events = [e for r in records if r["mode"] == mode for e in r["nlp"] if e["kind"] == "search"]
-        if not events:
+def planning_moments(records: Sequence[dict], mode: str, batched: bool) -> np.ndarray:
+    """``[m, 3]``: per planning moment of ``mode``, its step, the NLPs solved and the wall time of its NLP work.
+
+    A planning moment is a step at which runs ranked, solved or re-solved NLPs: with
+    ``batched`` (lockstep) the runs of one step share the moment, otherwise every run has
+    its own. A run's event time is its share of each batched call (batch wall time / batch
+    size, times its problems), so the shares of a moment sum to the wall time of its
+    ranking and solver calls; the NLPs solved sum likewise (ranked candidates not counted).
+    """
+    moments: dict[tuple, list[float]] = {}
+    for r in records:
+        if r["mode"] != mode:
             continue
-        x = np.array([e["skeleton_length"] for e in events], float)
-        jitter = (np.random.default_rng(0).random(len(x)) - 0.5) * 0.4
-        c = mode_color(mode, modes)
-        a.scatter(x + jitter, [e["seconds"] for e in events], s=9, color=c, alpha=0.6, label=mode)
-        b.scatter(x + jitter, [e["nlps_solved"] for e in events], s=9, color=c, alpha=0.6, label=mode)
-    a.set_xlabel("skeleton length (actions)")
-    a.set_ylabel("total time per search (s, batch share)")
-    a.set_yscale("log")
-    b.set_xlabel("skeleton length (actions)")
-    b.set_ylabel("NLPs solved until feasible")
-    for ax in (a, b):
+        for e in r.get("nlp") or []:
+            key = (e["step"],) if batched else (segment_key(r), e["step"])
+            m = moments.setdefault(key, [float(e["step"]), 0.0, 0.0])
+            m[1] += e.get("nlps_solved", 0)
+            m[2] += e.get("seconds", 0.0)
+    return np.asarray(sorted(moments.values()), float).reshape(-1, 3)
+
+
+def figure_planning_moments(records: Sequence[dict], modes: Sequence[str], path: Path, batched: bool = True) -> None:
+    """NLPs and wall time per planning moment, and NLPs solved per search against the skeleton length.
+
+    Left: NLPs solved at each planning moment against its step; middle: the moment's NLP
+    wall time against the NLPs it solved (:func:`planning_moments`); right: per search
+    of a run, the NLPs solved until the first feasible one against the skeleton length.
+    """
+    plt = _pyplot()
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(14, 4))
+    for mode in modes:
+        color = mode_color(mode, modes)
+        moments = planning_moments(records, mode, batched)
+        if len(moments):
+            a.scatter(moments[:, 0] / 10.0, moments[:, 1], s=10, color=color, alpha=0.6, label=mode)
+            b.scatter(moments[:, 1], moments[:, 2], s=10, color=color, alpha=0.6, label=mode)
+        events = [e for r in records if r["mode"] == mode for e in r["nlp"] if e["kind"] == "search"]
+        if events:
+            x = np.array([e["skeleton_length"] for e in events], float)
+            jitter = (np.random.default_rng(0).random(len(x)) - 0.5) * 0.4
+            c.scatter(x + jitter, [e["nlps_solved"] for e in events], s=9, color=color, alpha=0.6, label=mode)
+    who = "all runs of a mode in lockstep" if batched else "one run at a time"
+    a.set_xlabel("planning moment (s into the runs)")
+    a.set_ylabel(f"NLPs solved at the moment ({who})")
+    b.set_xlabel("NLPs solved at the moment")
+    b.set_ylabel("wall time of the moment's NLP calls (s, compiles included)")
+    b.set_yscale("log")
+    c.set_xlabel("skeleton length (actions)")
+    c.set_ylabel("NLPs solved per search until feasible")
+    for ax in (a, b, c):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     _save(fig, path)
     plt.close(fig)
 
@@ -390,9 +424,9 @@ def write_report(out: Path, records: Sequence[dict], summary: dict, config: Expe
     keys = list(dict.fromkeys(segment_key(r) for r in records))
     if config.report.figures and records:
         make_output_dir(out / "figures")
-        figure_time_vs_length(records, modes, out / "figures" / "time_vs_skeleton_length.png")
+        figure_planning_moments(records, modes, out / "figures" / "planning_moments.png", summary.get("batched", True))
         figure_time_vs_progress(records, modes, out / "figures" / "time_vs_progress.png")
-        figures += ["figures/time_vs_skeleton_length.png", "figures/time_vs_progress.png"]
+        figures += ["figures/planning_moments.png", "figures/time_vs_progress.png"]
         index = example_index(records, keys, modes, config.report.example_segment)
         of_segment = {r["mode"]: r for r in records if segment_key(r) == keys[index]}
         figure_paths(of_segment, modes, out / "figures" / "paths.png")
@@ -409,4 +443,9 @@ def write_report(out: Path, records: Sequence[dict], summary: dict, config: Expe
                 figures.append("animation.gif")
     atomic_write_text(out / "report.md", report_markdown(summary, config, figures) + "\n")
     written += ["report.md", *figures]
+    if records:
+        from lgpjax.eval.viewer import write_view
+
+        write_view(out, records)
+        written.append("index.html")
     return written

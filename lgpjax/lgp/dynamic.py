@@ -202,6 +202,7 @@ class SegmentRun:
         if tau + traj.shape[0] - 1 != plan.T:
             raise AssertionError(f"re-solve horizon {traj.shape[0] - 1} does not end the plan of T {plan.T} at {tau}")
         plan.trajectory = np.concatenate([plan.trajectory[:tau], traj], axis=0)
+        self.nlp_events[-1]["x"] = _round(traj, 3)  # the re-solved trajectory from run step t, for the viewer
         plan.solution = solution
         plan.solution_start = t
         return True
@@ -309,6 +310,8 @@ class SegmentRun:
         position = next(i for i, c in enumerate(self._candidates) if c is candidate)
         self.plans.append({"step": t, "skeleton": [list(a) for a in candidate.skeleton], "cost": float(solution.cost),
                            "ranking_cost": float(self._rank_costs[position]), "rank": self._order.index(position)})
+        # the taken trajectory (plan steps 0 .. T from run step t), for the viewer (lgpjax.eval.viewer)
+        self.plans[-1]["x"] = _round(self.plan.trajectory, 3)
         if self.human_discs is None:
             human = [o for o in candidate.problem.obstacles if o.name is not None and o.name.startswith("human")]
             self.human_discs = [
