@@ -189,6 +189,42 @@ def test_an_unfinished_last_line_is_left_out_and_the_file_is_not_changed(tmp_pat
     assert len(viewer.embedded_data((d / "index.html").read_text())["runs"]) == 6
 
 
+def test_serve_answers_the_page_on_localhost_only(tmp_path, capsys):
+    import threading
+    import urllib.error
+    import urllib.request
+
+    synthetic_results(tmp_path / "ev")
+    page = viewer.write_view(tmp_path / "ev")
+    server = viewer.page_server(page, 0)
+    host, port = server.server_address
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        assert host == "127.0.0.1"
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/") as answer:
+            assert answer.read() == page.read_bytes()
+        with pytest.raises(urllib.error.HTTPError, match="404"):
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/segments.jsonl")
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert main(["view", str(tmp_path / "ev"), "--serve", "--port", "70000"]) == 2
+    assert "--port 70000: must be 0 .. 65535" in capsys.readouterr().err
+
+
+def test_ci_runs_the_readme_test_command():
+    from lgpjax.paths import REPO_ROOT
+
+    readme = (REPO_ROOT / "README.md").read_text()
+    block = readme[readme.index("## Set-up"):]
+    block = block[block.index("```bash"): block.index("```", block.index("```bash") + 3)]
+    command = next(line for line in block.splitlines() if "pytest" in line)
+    assert "apt-get install -y chromium" in command  # the browser tests' browser is part of the set-up
+    ci = (REPO_ROOT / ".ci" / "run").read_text()
+    assert command in ci.splitlines() and "LGPJAX_REQUIRE_BROWSER=1" in ci
+
+
 # ---------------------------------------------------------------------------------------------- the figure
 
 

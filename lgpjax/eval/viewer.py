@@ -396,8 +396,9 @@ def write_view(directory: str | Path, records: Iterable[dict] | None = None) -> 
     return path
 
 
-def serve(path: Path, port: int = 8000, log=print) -> None:
-    """Serve the page ``path`` (and nothing else) on ``127.0.0.1:port`` until interrupted."""
+def page_server(path: Path, port: int = 8000) -> http.server.ThreadingHTTPServer:
+    """An HTTP server on ``127.0.0.1:port`` (only this machine can connect) that answers the page ``path`` at
+    ``/`` and ``/<its name>`` and 404 to anything else; ``port`` 0 takes a free one."""
     body = path.read_bytes()
 
     class Handler(http.server.BaseHTTPRequestHandler):
@@ -415,9 +416,13 @@ def serve(path: Path, port: int = 8000, log=print) -> None:
             pass
 
     try:
-        server = http.server.ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        return http.server.ThreadingHTTPServer(("127.0.0.1", port), Handler)
     except OSError as error:
         raise ViewerError(f"--port {port}: cannot listen on 127.0.0.1 ({error.strerror})") from None
-    with server:
+
+
+def serve(path: Path, port: int = 8000, log=print) -> None:
+    """Serve the page ``path`` (:func:`page_server`) until interrupted."""
+    with page_server(path, port) as server:
         log(f"serving http://127.0.0.1:{server.server_address[1]}/{path.name} (Ctrl-C stops)")
         server.serve_forever()

@@ -419,7 +419,9 @@
     $("play").addEventListener("click", function () { if (state.playing) stop(); else play(); });
     $("speed").addEventListener("change", function () { if (state.playing) { stop(); play(); } });
     document.addEventListener("keydown", function (ev) {
-      if (state.selected === null || ev.target.tagName === "INPUT" && ev.target.type !== "range") return;
+      var tag = ev.target.tagName;
+      if (state.selected === null || tag === "BUTTON" || tag === "SELECT" ||
+          tag === "INPUT" && ev.target.type !== "range") return;  // their own keys
       if (ev.key === " ") { ev.preventDefault(); if (state.playing) stop(); else play(); }
       else if (ev.key === "ArrowRight" && ev.target.type !== "range") { stop(); setStep(state.step + 1); }
       else if (ev.key === "ArrowLeft" && ev.target.type !== "range") { stop(); setStep(state.step - 1); }
