@@ -419,8 +419,10 @@ def test_a_screenshot_of_a_run_is_not_blank(page, evaluation):
     records = _records(evaluation)
     chosen = next((i for i, r in enumerate(records) if r["mode"] == "dynamic"), 0)
     page.click(f"#runs-body tr[data-run='{chosen}']")
-    page.eval_on_selector("#slider", "(e, v) => { e.value = v; e.dispatchEvent(new Event('input')); }",
-                          len(records[chosen]["robot_path"]) // 2)
+    done = records[chosen].get("robot_done_step") or len(records[chosen]["robot_path"])
+    page.eval_on_selector("#slider", "(e, v) => { e.value = v; e.dispatchEvent(new Event('input')); }", done // 2)
+    if records[chosen].get("plans"):  # mid-plan: the running plan's trajectory is drawn
+        assert len(page.locator(f"svg.room[data-run='{chosen}'] polyline.plan").get_attribute("points")) > 0
     png = page.screenshot(full_page=True)
     image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
     assert image.shape[0] > 500 and image.shape[1] > 1000

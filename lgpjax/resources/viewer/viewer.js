@@ -249,7 +249,7 @@
     run.collisions.forEach(function (c) {
       var p = run.robot[Math.min(c.step, run.robot.length - 1)];
       if (!p) return;
-      var d = 0.07;
+      var d = 0.09;
       var g = svg("g", { "class": "collision-mark" }, world);
       svg("line", { x1: p[0] - d, y1: p[1] - d, x2: p[0] + d, y2: p[1] + d }, g);
       svg("line", { x1: p[0] - d, y1: p[1] + d, x2: p[0] + d, y2: p[1] - d }, g);
