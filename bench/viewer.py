@@ -33,7 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from lgpjax.eval import viewer
+from lgpjax.eval import viewer, viewer_data
 from lgpjax.paths import REPO_ROOT
 
 
@@ -107,7 +107,7 @@ def main() -> None:
     args = parser.parse_args()
     from playwright.sync_api import sync_playwright
 
-    real = viewer.read_results(args.eval)
+    real = viewer_data.read_results(args.eval)
     work = Path(tempfile.mkdtemp(prefix="lgpjax_viewer_bench_"))
     try:
         dirs = {"real": work / "real", "grown": work / "grown"}
@@ -119,7 +119,7 @@ def main() -> None:
             start = time.perf_counter()
             page = viewer.write_view(d)
             writes[name] = time.perf_counter() - start
-            sizes[name] = {"runs": len(viewer.read_results(d)), "segments_jsonl_bytes": (d / "segments.jsonl").stat().st_size,
+            sizes[name] = {"runs": len(viewer_data.read_results(d)), "segments_jsonl_bytes": (d / "segments.jsonl").stat().st_size,
                            "index_html_bytes": page.stat().st_size}
         (work / "empty.html").write_text("<!DOCTYPE html><html><body></body></html>")
         load = os.getloadavg()

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from lgpjax.cli import main
-from lgpjax.eval import viewer
+from lgpjax.eval import viewer, viewer_data
 from lgpjax.eval.report import planning_moments
 
 # ---------------------------------------------------------------------------------------------- synthetic runs
@@ -95,25 +95,25 @@ def test_metrics_are_computed_from_the_paths_when_the_record_lacks_them():
     robot, human = np.asarray(r["robot_path"]), np.asarray(r["human_path"])
     # brute force: every step with both positions, disc surfaces 0.1 + 0.2 m apart
     gaps = [float(np.hypot(*(robot[t] - human[t]))) - 0.3 for t in range(len(human))]
-    m = viewer.run_metrics(r)
+    m = viewer_data.run_metrics(r)
     assert m["min_clearance_human"] == pytest.approx(min(gaps), abs=1e-3)
     assert m["steps_near_human"] == sum(g < 0.5 for g in gaps) and 0 < m["steps_near_human"] < len(human)
     assert m["failure_kind"] == "collision: human" and m["collisions"] == 2
     # robot_done_step 40: the collision at step 30 happens during the robot's task, the one at 50 after it
     assert (m["human_collision_steps_during"], m["human_collision_steps_after"]) == (1, 1)
     r["robot_done_step"] = None
-    assert viewer.run_metrics(r)["human_collision_steps_after"] is None
+    assert viewer_data.run_metrics(r)["human_collision_steps_after"] is None
     # recorded interference values win over the computed ones
     r["interference"] = {"min_clearance_human": 0.123, "steps_within_0.5m": 7}
-    m = viewer.run_metrics(r)
+    m = viewer_data.run_metrics(r)
     assert (m["min_clearance_human"], m["steps_near_human"]) == (0.123, 7)
-    assert viewer.run_metrics(synthetic_record())["failure_kind"] == "none"
+    assert viewer_data.run_metrics(synthetic_record())["failure_kind"] == "none"
 
 
 def test_page_data_has_every_run_pools_shared_values_and_is_strict_json():
     records = [synthetic_record("a#0", "single"), synthetic_record("a#0", "dynamic"), synthetic_record("b#1", "single")]
     records[1]["robot_path"][3] = [float("nan"), 1.0]
-    data = viewer.page_data(records, "t")
+    data = viewer_data.page_data(records, "t")
     assert [r["mode"] for r in data["runs"]] == ["single", "dynamic", "single"]
     assert len(data["scenes"]) == 1 and len(data["human_paths"]) == 1  # identical scene and human stored once
     assert data["runs"][0]["segment_id"] == data["runs"][1]["segment_id"] != data["runs"][2]["segment_id"]
