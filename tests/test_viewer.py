@@ -155,6 +155,14 @@ def test_view_writes_the_page_and_prints_its_path(tmp_path, capsys):
     assert len(viewer.embedded_data(Path(out).read_text())["runs"]) == len(records)
 
 
+def test_view_refuses_an_index_html_that_is_a_directory(tmp_path, capsys):
+    synthetic_results(tmp_path / "ev")
+    (tmp_path / "ev" / "index.html").mkdir()
+    assert main(["view", str(tmp_path / "ev")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "index.html" in err and "directory" in err, err
+
+
 @pytest.mark.parametrize("case", ["missing", "file", "no_results", "damaged", "not_a_record", "bad_path", "empty"])
 def test_view_errors_are_one_line_and_exit_2(tmp_path, capsys, case):
     d = tmp_path / "ev"

@@ -16,8 +16,8 @@ from collections.abc import Iterable, Sequence
 from importlib import resources
 from pathlib import Path
 
-from lgpjax.eval.viewer_data import ViewerError, page_data, read_results
-from lgpjax.fileio import atomic_write_text
+from lgpjax.eval.viewer_data import SEGMENTS_FILE, ViewerError, page_data, read_results
+from lgpjax.fileio import atomic_write_text, check_output_path
 
 VIEW_FILE = "index.html"
 DATA_ELEMENT_ID = "lgpjax-data"
@@ -74,8 +74,9 @@ def write_view(directory: str | Path, records: Iterable[dict] | None = None) -> 
     """Write ``directory/index.html`` from ``records`` (default: ``directory/segments.jsonl``); returns its path."""
     directory = Path(directory)
     records = read_results(directory) if records is None else list(records)
-    title = f"lgpjax evaluation: {directory.resolve().name} ({len(records)} runs)"
     path = directory / VIEW_FILE
+    check_output_path(path, inputs=[directory / SEGMENTS_FILE], kind="file", flag="DIR")
+    title = f"lgpjax evaluation: {directory.resolve().name} ({len(records)} runs)"
     atomic_write_text(path, render_page(records, title))
     return path
 
