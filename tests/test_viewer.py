@@ -113,11 +113,13 @@ def test_metrics_are_computed_from_the_paths_when_the_record_lacks_them():
 def test_page_data_has_every_run_pools_shared_values_and_is_strict_json():
     records = [synthetic_record("a#0", "single"), synthetic_record("a#0", "dynamic"), synthetic_record("b#1", "single")]
     records[1]["robot_path"][3] = [float("nan"), 1.0]
+    records[2]["predicted_human_path"] = [[0.0, 1.0], [0.5, 1.5]]  # Experiment B: drawn beside the actual human
     data = viewer_data.page_data(records, "t")
     assert [r["mode"] for r in data["runs"]] == ["single", "dynamic", "single"]
     assert len(data["scenes"]) == 1 and len(data["human_paths"]) == 1  # identical scene and human stored once
     assert data["runs"][0]["segment_id"] == data["runs"][1]["segment_id"] != data["runs"][2]["segment_id"]
     assert data["runs"][1]["robot"][3] is None  # NaN is no JSON: null
+    assert data["runs"][2]["predicted"] == [[0.0, 1.0], [0.5, 1.5]] and data["runs"][0]["predicted"] is None
     assert data["runs"][0]["robot"][5] == pytest.approx(records[0]["robot_path"][5], abs=5e-4)
     assert data["runs"][0]["plans"][1]["x"][0] == records[0]["plans"][1]["x"][0]
     json.loads(json.dumps(data, allow_nan=False))
@@ -320,6 +322,23 @@ def evaluation(tmp_path_factory) -> Path:
 
 def _records(directory: Path) -> list[dict]:
     return [json.loads(line) for line in (directory / "segments.jsonl").read_text().splitlines() if line.strip()]
+
+
+def test_recorded_plan_trajectories_are_what_the_robot_executed(evaluation):
+    """Each taken plan's and re-solve's ``x`` (drawn as the running plan) starts at the robot's position of its
+    step, and the robot follows it until the next planning moment."""
+    checked = 0
+    for r in _records(evaluation):
+        robot = np.asarray(r["robot_path"])
+        moments = [(p["step"], p["x"]) for p in r["plans"]] + [(e["step"], e["x"]) for e in r["nlp"] if "x" in e]
+        moments.sort(key=lambda m: m[0])
+        assert moments, (r["task"], r["mode"])
+        for i, (step, x) in enumerate(moments):
+            until = moments[i + 1][0] if i + 1 < len(moments) else len(robot) - 1
+            n = min(len(x), until - step + 1, len(robot) - step)
+            np.testing.assert_allclose(robot[step: step + n], np.asarray(x)[:n], atol=6e-4)
+            checked += n
+    assert checked > 50
 
 
 def _wait(tab, expression: str, seconds: float = 20.0) -> None:
