@@ -211,11 +211,12 @@ def figure_planning_moments(records: Sequence[dict], modes: Sequence[str], path:
             x = np.array([e["skeleton_length"] for e in events], float)
             jitter = (np.random.default_rng(0).random(len(x)) - 0.5) * 0.4
             c.scatter(x + jitter, [e["nlps_solved"] for e in events], s=9, color=color, alpha=0.6, label=mode)
-    who = "all runs of a mode in lockstep" if batched else "one run at a time"
+    who = "a moment: all runs of a mode at one step, in lockstep" if batched else "a moment: one run's step"
+    fig.suptitle(f"planning moments ({who}) and searches", fontsize=10)
     a.set_xlabel("planning moment (s into the runs)")
-    a.set_ylabel(f"NLPs solved at the moment ({who})")
+    a.set_ylabel("NLPs solved at the moment")
     b.set_xlabel("NLPs solved at the moment")
-    b.set_ylabel("wall time of the moment's NLP calls (s, compiles included)")
+    b.set_ylabel("NLP wall time of the moment (s, compiles incl.)")
     b.set_yscale("log")
     c.set_xlabel("skeleton length (actions)")
     c.set_ylabel("NLPs solved per search until feasible")
