@@ -96,7 +96,7 @@ def test_resume_after_an_interruption_loses_nothing_finished(tmp_path, monkeypat
     check_report_table((out / "report.md").read_text(), records, summary, ["single", "dynamic"], PAPER_EXPERIMENT_A)
     # the figures draw both modes (their colours are on them); the paths figure draws the robot paths where
     # they are: mirrored paths move the modes' pixels to the other side
-    for name, alpha in (("time_vs_skeleton_length", 0.6), ("time_vs_progress", 0.5), ("paths", 1.0)):
+    for name, alpha in (("planning_moments", 0.6), ("time_vs_progress", 0.5), ("paths", 1.0)):
         for color in MODE_COLORS.values():
             assert color_mask(out / "figures" / f"{name}.png", color, alpha).sum() > 10, (name, color)
     assert color_mask(out / "figures" / "paths.png", HUMAN_COLOR).sum() > 5
@@ -104,6 +104,9 @@ def test_resume_after_an_interruption_loses_nothing_finished(tmp_path, monkeypat
     check_paths_figure_shows_the_robot(of_segment, ["single", "dynamic"], MODE_COLORS, tmp_path)
     with Image.open(out / "animation.gif") as gif:
         assert gif.n_frames >= 9
+    from lgpjax.eval.viewer import embedded_data  # the viewer page: every run (tests/test_viewer.py)
+
+    assert len(embedded_data((out / "index.html").read_text())["runs"]) == len(records)
 
 
 def test_existing_results_are_never_overwritten_and_resume_needs_the_same_settings(tmp_path):
