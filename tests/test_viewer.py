@@ -301,7 +301,7 @@ def evaluation(tmp_path_factory) -> Path:
     from lgpjax.geometry.forecast import HumanForecast
     from lgpjax.lgp import NLPSettings, PlannerConfig, make_task
     from lgpjax.paths import configs_dir
-    from lgpjax.scene import reference_scene
+    from lgpjax.geometry.scene import reference_scene
     from lgpjax.symbolic import load_domain
 
     domain, scene = load_domain(configs_dir() / "domains" / "set_table.pddl"), reference_scene()
