@@ -45,7 +45,8 @@ BASE_ALLOWED: dict[str, tuple[str, ...]] = {
     "lgpjax.errors": (),
     "lgpjax.paths": ("lgpjax.errors",),
     "lgpjax.fileio": ("lgpjax.errors", "lgpjax.paths"),
-    "lgpjax.config": ("lgpjax.errors", "lgpjax.paths", "lgpjax.fileio"),
+    "lgpjax.safe_yaml": ("lgpjax.errors", "lgpjax.fileio"),
+    "lgpjax.config": ("lgpjax.errors", "lgpjax.paths", "lgpjax.fileio", "lgpjax.safe_yaml"),
 }
 ANYTHING = ("lgpjax.cli", "lgpjax.__main__")
 
