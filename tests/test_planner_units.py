@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,8 @@ from lgpjax.errors import ConfigError
 from lgpjax.geometry.forecast import CarryInterval, HumanForecast
 from lgpjax.lgp import DYNAMIC, PlannerConfig, make_task
 from lgpjax.lgp.human_obstacles import HumanObstacles, human_at_onsets, human_obstacles
-from lgpjax.lgp.planner import rank_order, remaining_phases, remaining_problem
+from lgpjax.lgp.phases import remaining_phases
+from lgpjax.lgp.planner import rank_order, remaining_problem
 from lgpjax.lgp.skeleton_nlp import skeleton_phases
 from lgpjax.lgp.state import planning_state
 from lgpjax.nlp.problem import NLPSolution
@@ -84,15 +87,15 @@ def test_remaining_problem_from_the_elapsed_time_and_its_warm_start():
     previous = NLPSolution("p", "solved", True, 1.0, 0.0, traj, 10, 0.1)
     x0 = np.array([-1.0, 0.0])
     # mid-move: 12 steps done; the move now ends at step 18, its pick holds to 23
-    p, first = remaining_problem(task, FETCH, 12, x0, x0, task.human, DYNAMIC, config, previous, 12, "r")
-    assert first == 0 and p.T == 58
+    p, rest = remaining_problem(task, phases, 12, x0, x0, task.human, DYNAMIC, config, previous, 12, "r")
+    assert [q.action for q in rest] == [tuple(a) for a in FETCH] and p.T == 58
     assert [(w.t, w.last) for w in p.waypoints] == [(18, 23), (53, 58)]
     np.testing.assert_allclose(p.init, traj[13:71])  # init'[s - 1] = x_{s + tau}
     assert p.x0 == (-1.0, 0.0)
     assert [o.name for o in p.obstacles][-1] == "human@0" and len(p.obstacles) == len(SCENE.static_obstacles()) + 1
     # mid-pick: 2 of its 5 steps done; the hold continues from step 1 to 3, then move and place
-    p, first = remaining_problem(task, FETCH, 32, x0, x0, task.human, DYNAMIC, config, previous, 32, "r")
-    assert first == 1 and p.T == 38
+    p, rest = remaining_problem(task, phases, 32, x0, x0, task.human, DYNAMIC, config, previous, 32, "r")
+    assert [q.action for q in rest] == [tuple(a) for a in FETCH[1:]] and p.T == 38
     assert [(w.t, w.last) for w in p.waypoints] == [(1, 3), (33, 38)]
     np.testing.assert_allclose(p.init, traj[33:71])
 
@@ -115,21 +118,30 @@ def test_planning_state_counts_objects_the_human_carries_in_the_window_as_done()
     assert ("human-carry", "jug") in now and ("on", "jug", "table") in now
 
 
-def _rank_round_run(width_candidates: int = 2):
-    """A search with two skeletons (two objects), ranked, ready for rank rounds (no solver)."""
-    from lgpjax.lgp import SINGLE, SegmentRun
+TWO_INIT = {("on", "cup_red", "big_shelf"), ("on", "jug", "small_shelf"), ("agent-free",), ("agent-avoid-human",)}
+TWO_GOAL = {("on", "cup_red", "table"), ("on", "jug", "table"), ("agent-at", "table")}
 
-    init = {("on", "cup_red", "big_shelf"), ("on", "jug", "small_shelf"), ("agent-free",), ("agent-avoid-human",)}
-    goal = {("on", "cup_red", "table"), ("on", "jug", "table"), ("agent-at", "table")}
-    task = make_task("two", DOMAIN, SCENE, {"cup_red": (-2.2, 0.45, 0.9), "jug": (2.2, 0.6, 0.9)}, init, goal,
+
+def _rank_round_moment(width: int):
+    """A single-planning moment of a two-object task driven by hand (no solver): ``(moment, ranked, request)``.
+
+    The ranking is answered so that the second skeleton ranks first; ``request`` is the first rank round.
+    """
+    from dataclasses import replace
+
+    from lgpjax.lgp import SINGLE
+    from lgpjax.lgp.dynamic import Run
+    from lgpjax.lgp.moment import ROUND, Rank, Solve
+
+    task = make_task("two", DOMAIN, SCENE, {"cup_red": (-2.2, 0.45, 0.9), "jug": (2.2, 0.6, 0.9)}, TWO_INIT, TWO_GOAL,
                      HumanForecast(np.tile([3.0, -3.0], (10, 1))))
-    run = SegmentRun(task, SINGLE, PlannerConfig())
-    assert run.check() == "search"
-    run.search()
-    candidates = run.build_candidates()
-    assert len(candidates) == 2
-    run.set_ranking(np.array([2.0, 1.0]), 0.0)  # the second skeleton ranks first
-    return run, candidates
+    config = replace(PlannerConfig(), candidates_per_round=width)
+    moment = Run(task, SINGLE, config).moment(lambda name: contextlib.nullcontext())
+    rank = next(moment)
+    assert isinstance(rank, Rank) and len(rank.problems) == 2
+    request = moment.send((np.array([2.0, 1.0]), 0.0))
+    assert isinstance(request, Solve) and request.stage == ROUND
+    return moment, rank.problems, request
 
 
 def _solution(feasible: bool, T: int = 140) -> NLPSolution:
@@ -137,28 +149,36 @@ def _solution(feasible: bool, T: int = 140) -> NLPSolution:
                        np.zeros((T + 1, 2)), 1, 0.1)
 
 
+def _send(moment, answer):
+    """The moment's next request, or its outcome once it returns."""
+    try:
+        return moment.send(answer)
+    except StopIteration as stop:
+        return stop.value
+
+
 def test_rank_rounds_retry_a_failed_candidate_with_multi_start_before_taking_a_later_one():
+    from lgpjax.lgp.moment import Outcome, Solve
+
     # width 2: the first-ranked fails, the second is feasible: the second is held, the first retried
-    run, cands = _rank_round_run()
-    requests = run.next_requests(2)
-    assert [(r[0] is cands[1], r[1]) for r in requests] == [(True, 1), (False, 1)]
-    run.accept_round(requests, [_solution(False), _solution(True)])
-    assert run.searching and run.plan is None
-    retry = run.next_requests(2)
-    assert [(r[0] is cands[1], r[1]) for r in retry] == [(True, 4)]  # the first-ranked again, four starts
-    run.accept_round(retry, [_solution(True)])
-    assert not run.searching and run.plan.skeleton == cands[1].skeleton  # rank order wins
+    moment, ranked, request = _rank_round_moment(2)
+    assert request.problems == (ranked[1], ranked[0]) and request.starts == 1
+    retry = moment.send([_solution(False), _solution(True)])
+    assert isinstance(retry, Solve) and retry.starts == 4 and retry.problems == (ranked[1],)  # four starts
+    outcome = _send(moment, [_solution(True)])
+    assert isinstance(outcome, Outcome) and outcome.taken[0]["rank"] == 0  # rank order wins
     # the same, but the retry fails too: the held second candidate is taken
-    run, cands = _rank_round_run()
-    run.accept_round(run.next_requests(2), [_solution(False), _solution(True)])
-    run.accept_round(run.next_requests(2), [_solution(False)])
-    assert run.plan.skeleton == cands[0].skeleton and run.nlp_events[-1]["nlps_solved"] == 3
+    moment, ranked, request = _rank_round_moment(2)
+    moment.send([_solution(False), _solution(True)])
+    outcome = _send(moment, [_solution(False)])
+    assert outcome.taken[0]["rank"] == 1 and outcome.nlp_events[-1]["nlps_solved"] == 3
+    assert outcome.plan is not None and not outcome.give_up
     # width 1, everything fails: first, its retry, second, its retry, then no plan
-    run, cands = _rank_round_run()
+    moment, ranked, request = _rank_round_moment(1)
     seen = []
-    while run.searching:
-        requests = run.next_requests(1)
-        seen.append([(c.index, k) for c, k in requests])
-        run.accept_round(requests, [_solution(False)] * len(requests))
+    while isinstance(request, Solve):
+        seen.append([(ranked.index(p), request.starts) for p in request.problems])
+        request = _send(moment, [_solution(False)] * len(request.problems))
     assert seen == [[(1, 1)], [(1, 4)], [(0, 1)], [(0, 4)]]
-    assert run.finished and run.failure_reason.startswith("no feasible skeleton among the 2 ranked")
+    assert request.give_up and request.plan is None
+    assert request.failure.startswith("no feasible skeleton among the 2 ranked")

@@ -124,7 +124,8 @@ def load_runs(config: ExperimentConfig, data_dir: str | Path | None = None, limi
         segments = segments[:limit]
     counts = [s.n_carries for name in dataset for s in task_stretches(dataset[name]) if s.task in config.tasks]
     domain = load_domain(config.domain_path())
-    tasks = [ground_truth_task(domain, dataset[s.recording], s, config.human) for s in segments]
+    tasks = [ground_truth_task(domain, dataset[s.recording], s, config.human, dt=config.planner.dt,
+                               recording_rate_hz=config.planner.recording_rate_hz) for s in segments]
     if not prediction.enabled:
         return tasks, counts, directory, {}
     from lgpjax.eval.prediction import run_task

@@ -6,20 +6,23 @@
   lgpjax.lgp.ground_truth     Experiment A's task of a segment: the recorded human, degraded.
   lgpjax.lgp.human_obstacles  a :class:`~lgpjax.geometry.HumanForecast` as NLP discs.
   lgpjax.lgp.state            deduced symbolic state plus the human's intention.
-  lgpjax.lgp.planner          search, candidates, ranking order, re-solve from elapsed time; :func:`plan`.
+  lgpjax.lgp.phases           a skeleton in time: phases, waits, the final park phase.
+  lgpjax.lgp.planner          settings, search, candidates and timing variants, ranking order, re-solves.
+  lgpjax.lgp.moment           one planning moment as a pure step that requests batched ranks / solves.
   lgpjax.lgp.dynamic          one segment's run: single planning or Dynamic LGP (Algorithm 1).
-  lgpjax.lgp.executor         the 10 Hz world: execution, attach / detach, clearance checks.
-  lgpjax.lgp.lockstep         many runs in lockstep with batched ranking and solving.
+  lgpjax.lgp.record           a finished run's record and its interference numbers.
+  lgpjax.lgp.executor         the world at the planner's step: execution, attach / detach, clearance checks.
+  lgpjax.lgp.lockstep         the scheduler: many runs in lockstep, their requests merged into batched calls; :func:`plan`.
   lgpjax.lgp.nlp_calls        the planner's only calls into the NLP solver.
 """
 
-from lgpjax.lgp.dynamic import SegmentRun, ground_truth_forecaster
+from lgpjax.lgp.dynamic import Run, ground_truth_forecaster
 from lgpjax.lgp.executor import ExecutorConfig
 from lgpjax.lgp.ground_truth import GroundTruthHuman, ground_truth_task
 from lgpjax.lgp.human_obstacles import HumanObstacles, human_at_onsets, human_obstacles
-from lgpjax.lgp.lockstep import ShapeBucket, Timers, run_lockstep, run_segment
+from lgpjax.lgp.lockstep import PlanResult, ShapeBucket, Timers, plan, run_lockstep, run_segment
 from lgpjax.lgp.nlp_calls import NLPSettings
-from lgpjax.lgp.planner import DYNAMIC, SINGLE, ModeConfig, PlannerConfig, PlanResult, plan
+from lgpjax.lgp.planner import DYNAMIC, SINGLE, ModeConfig, PlannerConfig
 from lgpjax.lgp.segment_problem import segment_problem
 from lgpjax.lgp.skeleton_nlp import Phase, PhaseDurations, skeleton_nlp, skeleton_phases
 from lgpjax.lgp.task import SegmentTask, make_task
@@ -36,7 +39,7 @@ __all__ = [
     "PhaseDurations",
     "PlanResult",
     "PlannerConfig",
-    "SegmentRun",
+    "Run",
     "SegmentTask",
     "ShapeBucket",
     "Timers",

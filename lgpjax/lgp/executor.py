@@ -1,4 +1,4 @@
-"""The simulated world at 10 Hz: the robot follows its trajectory, objects attach and detach, clearance is checked.
+"""The simulated world at the planner's step (10 Hz): the robot follows its trajectory, objects attach and detach, clearance is checked.
 
 One :func:`execute_step` moves the world from step ``t`` to ``t + 1``:
 
@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lgpjax.errors import ConfigError
-from lgpjax.lgp.skeleton_nlp import Phase
+from lgpjax.lgp.phases import DEFAULT_DT, Phase
 from lgpjax.lgp.task import SegmentTask
 
 CARRY_HEIGHT = 1.0  # m, z of an object the robot carries (drawing only)
@@ -157,7 +157,8 @@ def _place_refusal(task: SegmentTask, world: World, obj: str, location: str) -> 
 
 
 def execute_step(
-    task: SegmentTask, world: World, target: np.ndarray | None, ending: Phase | None, config: ExecutorConfig
+    task: SegmentTask, world: World, target: np.ndarray | None, ending: Phase | None, config: ExecutorConfig,
+    *, dt: float = DEFAULT_DT,
 ) -> list[Collision]:
     """Advance ``world`` by one step (module docstring); returns the collisions at the new step.
 
@@ -167,6 +168,7 @@ def execute_step(
       target: the robot's position at ``t + 1`` (None: stay).
       ending: the plan phase whose last step is ``t + 1`` (its pick / place takes effect), or None.
       config: executor settings.
+      dt: the planner step (s; the planner config's), for the speeds of a collision.
     """
     world.robot_prev = world.robot
     if target is not None:
@@ -200,7 +202,6 @@ def execute_step(
     hits = [(name, gap) for name, gap in gaps if gap < -tol]
     if not hits:
         return []
-    dt = task.human.dt
     robot_speed = float(np.linalg.norm(world.robot - world.robot_prev)) / dt
     now, before = task.human.position(world.step), task.human.position(world.step - 1)
     human_speed = float(np.linalg.norm(now - before)) / dt if now is not None and before is not None else 0.0

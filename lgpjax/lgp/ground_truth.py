@@ -2,8 +2,8 @@
 
 The reference degrades the ground truth this way: the segment's human motion is kept up
 to the end of the human's ``carries_kept``-th carry (3 in the paper) and removed after
-it, so the robot must do the remaining objects. At 10 Hz (every 12th recording frame
-from the segment start, ``frame_k = start + 12 k``):
+it, so the robot must do the remaining objects. At the planner's step (10 Hz: every 12th
+recording frame from the segment start, ``frame_k = start + 12 k``):
 
 * the human is present at the steps ``k`` with ``frame_k <= cut``, ``cut`` the last frame
   of the kept carries (the whole segment when it has no more carries than that);
@@ -23,12 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lgpjax.data.format import FRAME_RATE_HZ
 from lgpjax.data.records import Recording
 from lgpjax.data.scene_from_data import scene_from_recording
 from lgpjax.data.segments import TaskSegment
 from lgpjax.data.timelines import object_positions, pelvis_xy, resample_step, sample_frames
 from lgpjax.errors import ConfigError
 from lgpjax.geometry.forecast import HumanForecast
+from lgpjax.lgp.phases import DEFAULT_DT
 from lgpjax.lgp.segment_problem import segment_problem
 from lgpjax.lgp.task import SegmentTask
 from lgpjax.scene import HUMAN_RADIUS
@@ -56,12 +58,18 @@ class GroundTruthHuman:
 
 
 def ground_truth_task(
-    domain: Domain, recording: Recording, segment: TaskSegment, human: GroundTruthHuman = GroundTruthHuman()
+    domain: Domain, recording: Recording, segment: TaskSegment, human: GroundTruthHuman = GroundTruthHuman(), *,
+    dt: float = DEFAULT_DT, recording_rate_hz: float = FRAME_RATE_HZ,
 ) -> SegmentTask:
-    """The Experiment-A task of ``segment``: scene at its start, degraded human, symbolic problem."""
+    """The Experiment-A task of ``segment``: scene at its start, degraded human, symbolic problem.
+
+    ``dt`` and ``recording_rate_hz``: the planner's step and the recording's rate (the
+    planner config's, :class:`lgpjax.lgp.planner.PlannerConfig`); a step is
+    ``recording_rate_hz * dt`` frames.
+    """
     scene = scene_from_recording(recording, segment.start)
     problem = segment_problem(domain, scene, recording, segment)
-    step = resample_step()
+    step = resample_step(recording_rate_hz, 1.0 / dt)
     kept = segment.carries[: human.carries_kept]
     if human.carries_kept == 0:
         cut = segment.start - 1
@@ -69,12 +77,12 @@ def ground_truth_task(
         cut = segment.end
     else:
         cut = max(c.end for c in kept)
-    frames = sample_frames(segment.start, max(cut, segment.start))
+    frames = sample_frames(segment.start, max(cut, segment.start), recording_rate_hz, 1.0 / dt)
     if cut < segment.start:
         frames = frames[:0]
     positions = pelvis_xy(recording, frames) if frames.size else np.zeros((0, 2))
     carrying = [frozenset(c.obj for c in kept if c.start <= f <= c.end) for f in frames]
-    forecast = HumanForecast.from_timeline(positions, carrying, radius=human.radius, dt=1.0 / 10.0)
+    forecast = HumanForecast.from_timeline(positions, carrying, radius=human.radius, dt=dt)
     human_objects = tuple(dict.fromkeys(c.obj for c in kept))
     objects = tuple(segment.objects)
     start_xyz = object_positions(recording, objects, np.array([segment.start]))[0]

@@ -1,23 +1,24 @@
-"""Many segments' runs in lockstep: the NLP work of one planning moment batched across segments.
+"""The scheduler: many runs in lockstep, the only place that merges their NLP work into batched calls.
 
-All runs start at step 0 and advance one step together. At every step, the runs that
-plan (:meth:`SegmentRun.planning_due`) are handled together:
+All runs start at step 0 and advance one step together. At every step the runs that
+plan (:meth:`lgpjax.lgp.dynamic.Run.planning_due`) each start their planning moment
+(:func:`lgpjax.lgp.moment.advance`, a generator of :class:`~lgpjax.lgp.moment.Rank` /
+:class:`~lgpjax.lgp.moment.Solve` requests). Until every moment has returned, the
+scheduler takes the pending requests of the lowest stage (re-solves, then rankings, then
+rank rounds), merges them into ONE ranking call, or ONE solver call per number of
+starts, and sends each moment its part of the answer. So:
 
-1. each deduces its state and decides (idle / re-solve the running skeleton / search);
-2. every re-solve of a running skeleton is solved in ONE batched solver call;
-3. the runs whose skeleton failed (symbolically or geometrically) and those without one
-   search; every candidate skeleton of every searching run is ranked in ONE batched
-   ranking call;
-4. rank rounds: the next ``candidates_per_round`` candidates of every run still looking
-   are solved together in one call per round (first attempts with one start; a candidate
-   whose first attempt failed is retried with multi-start in the next round, all retries
-   of the round in one more call); each run takes its first feasible one in rank order
-   and stops looking.
+1. every re-solve of a running plan (and every park-only plan) is one solver call;
+2. every candidate of every searching run (those whose plan failed included) is ranked in
+   one call;
+3. each rank round solves the next candidates (with their timing variants) of every run
+   still looking in one call per number of starts.
 
-Every run then executes one step. A run's results do not depend on which other runs
-share its batches (batched equals one by one, up to floating-point rounding of the
-batched solver). The padded NLP shape of a run is the bucket of its largest problems
-(those of step 0), grown if a later problem does not fit.
+Every run then executes one step. Single planning and a one-segment run are the same
+code with a batch of one. A run's results do not depend on which other runs share its
+batches (batched equals one by one, up to floating-point rounding of the batched
+solver). The padded NLP shape is the bucket of the largest problems so far, grown when
+a later problem does not fit (:class:`ShapeBucket`).
 
 Wall time is split into ``search`` (deduction, symbolic checks and searches),
 ``ranking`` (building candidate NLPs and the ranking call), ``nlp`` (building re-solve
@@ -31,15 +32,18 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lgpjax.lgp.dynamic import Forecaster, SegmentRun, ground_truth_forecaster
+from lgpjax.lgp.dynamic import Forecaster, Run, ground_truth_forecaster
 from lgpjax.lgp.executor import ExecutorConfig
+from lgpjax.lgp.moment import Rank, Solve
 from lgpjax.lgp.nlp_calls import rank_batch, run_bucket, solve_batch
-from lgpjax.lgp.planner import ModeConfig, PlannerConfig
+from lgpjax.lgp.planner import SINGLE, ModeConfig, PlannerConfig, Skeleton
 from lgpjax.lgp.task import SegmentTask
 from lgpjax.nlp.batch import merge_buckets
+from lgpjax.nlp.problem import NLPSolution
 
 STAGES = ("data", "search", "ranking", "nlp", "bookkeeping")
 
@@ -84,62 +88,61 @@ class ShapeBucket:
         return self.bucket
 
 
-def _planning_moment(runs: list[SegmentRun], config: PlannerConfig, timers: Timers, buckets: ShapeBucket) -> None:
+def serve(requests: Sequence[Rank | Solve], config: PlannerConfig, timers: Timers, buckets: ShapeBucket) -> list:
+    """The answers of same-stage ``requests``: one ranking call for every :class:`Rank`, one solver call
+    per number of starts for the :class:`Solve` requests (problems in request order)."""
     settings = config.nlp
-    searching: list[SegmentRun] = []
-    reopt: list[SegmentRun] = []
-    with timers.stage("search"):
-        for run in runs:
-            kind = run.check()
-            if kind == "reopt":
-                reopt.append(run)
-            elif kind == "search":
-                searching.append(run)
-    if reopt:
-        with timers.stage("nlp"):
-            problems = [run.reopt_problem() for run in reopt]
-            solutions = solve_batch(problems, settings, buckets.for_problems(problems), starts=settings.reopt_starts)
-            timers.calls["solve_calls"] += 1
-            timers.calls["solved"] += len(problems)
-            for run, problem, solution in zip(reopt, problems, solutions):
-                if not run.accept_reopt(problem, solution):
-                    searching.append(run)
-    if not searching:
-        return
-    with timers.stage("search"):
-        for run in searching:
-            run.search()
-    with timers.stage("ranking"):
-        lists = [run.build_candidates() for run in searching]
-        problems = [c.problem for cands in lists for c in cands]
-        if problems:
+    answers: list = [None] * len(requests)
+    ranks = [i for i, r in enumerate(requests) if isinstance(r, Rank)]
+    if ranks:
+        with timers.stage("ranking"):
+            problems = [p for i in ranks for p in requests[i].problems]
             start = time.perf_counter()
-            costs = rank_batch(problems, settings, buckets.for_problems(problems))
-            share = (time.perf_counter() - start) / len(problems)
+            costs = rank_batch(problems, settings, buckets.for_problems(problems)) if problems else np.zeros((0,))
+            share = (time.perf_counter() - start) / max(1, len(problems))
             timers.calls["rank_calls"] += 1
             timers.calls["ranked"] += len(problems)
             offset = 0
-            for run, cands in zip(searching, lists):
-                if cands:
-                    run.set_ranking(costs[offset: offset + len(cands)], share * len(cands))
-                    offset += len(cands)
-    pending = [run for run in searching if run.searching]
-    width = config.candidates_per_round
-    while pending:
+            for i in ranks:
+                n = len(requests[i].problems)
+                answers[i] = (costs[offset: offset + n], share * n)
+                offset += n
+    solves = [i for i, r in enumerate(requests) if isinstance(r, Solve)]
+    for starts in sorted({requests[i].starts for i in solves}):
+        group = [i for i in solves if requests[i].starts == starts]
         with timers.stage("nlp"):
-            round_ = [(run, run.next_requests(width)) for run in pending]
-            solved: dict[tuple[int, int], object] = {}
-            for starts in sorted({k for _, requests in round_ for _, k in requests}):
-                jobs = [(i, j) for i, (_, requests) in enumerate(round_) for j, (_, k) in enumerate(requests)
-                        if k == starts]
-                problems = [round_[i][1][j][0].problem for i, j in jobs]
-                solutions = solve_batch(problems, settings, buckets.for_problems(problems), starts=starts)
-                timers.calls["solve_calls"] += 1
-                timers.calls["solved"] += len(problems)
-                solved.update(zip(jobs, solutions))
-            for i, (run, requests) in enumerate(round_):
-                run.accept_round(requests, [solved[(i, j)] for j in range(len(requests))])
-        pending = [run for run in pending if run.searching]
+            problems = [p for i in group for p in requests[i].problems]
+            solutions = solve_batch(problems, settings, buckets.for_problems(problems), starts=starts)
+            timers.calls["solve_calls"] += 1
+            timers.calls["solved"] += len(problems)
+        offset = 0
+        for i in group:
+            n = len(requests[i].problems)
+            answers[i] = solutions[offset: offset + n]
+            offset += n
+    return answers
+
+
+def drive(moments: Sequence, config: PlannerConfig, timers: Timers, buckets: ShapeBucket) -> list:
+    """Run planning-moment generators together (module docstring); their outcomes in order."""
+    outcomes: list = [None] * len(moments)
+    pending: dict[int, object] = {}
+    for i, moment in enumerate(moments):
+        try:
+            pending[i] = next(moment)
+        except StopIteration as stop:
+            outcomes[i] = stop.value
+    while pending:
+        stage = min(r.stage for r in pending.values())
+        ids = [i for i, r in pending.items() if r.stage == stage]
+        answers = serve([pending[i] for i in ids], config, timers, buckets)
+        for i, answer in zip(ids, answers):
+            try:
+                pending[i] = moments[i].send(answer)
+            except StopIteration as stop:
+                outcomes[i] = stop.value
+                del pending[i]
+    return outcomes
 
 
 def run_lockstep(
@@ -153,13 +156,13 @@ def run_lockstep(
     timers: Timers | None = None,
     bucket: ShapeBucket | None = None,
 ) -> list[dict]:
-    """Run every task in ``mode`` in lockstep; the records (:meth:`SegmentRun.record`) in task order.
+    """Run every task in ``mode`` in lockstep; the records (:meth:`lgpjax.lgp.dynamic.Run.record`) in task order.
 
     ``on_finish(record)`` is called as soon as each run ends (e.g. to append it to a file);
     ``bucket``: the padded NLP shape to use and grow (a fresh one per call by default).
     """
     timers = timers or Timers()
-    runs = [SegmentRun(task, mode, config, executor, forecaster) for task in tasks]
+    runs = [Run(task, mode, config, executor, forecaster) for task in tasks]
     records: list[dict | None] = [None] * len(runs)
     buckets = bucket if bucket is not None else ShapeBucket()
 
@@ -175,11 +178,12 @@ def run_lockstep(
             break
         due = [runs[i] for i in active if runs[i].planning_due()]
         if due:
-            _planning_moment(due, config, timers, buckets)
+            for run, outcome in zip(due, drive([run.moment(timers.stage) for run in due], config, timers, buckets)):
+                run.apply(outcome)
         with timers.stage("bookkeeping"):
             for i in active:
                 if not runs[i].finished:
-                    runs[i].advance()
+                    runs[i].step()
         for i in active:
             if runs[i].finished and records[i] is None:
                 finish(i)
@@ -193,16 +197,42 @@ def run_segment(task: SegmentTask, mode: ModeConfig, config: PlannerConfig = Pla
     return run_lockstep([task], mode, config, executor, forecaster=forecaster)[0]
 
 
-def plan_once(task: SegmentTask, mode: ModeConfig, config: PlannerConfig = PlannerConfig(), *,
-              forecaster: Forecaster = ground_truth_forecaster):
-    """Single planning without execution (:func:`lgpjax.lgp.planner.plan`)."""
-    from lgpjax.lgp.planner import PlanResult
+@dataclass(frozen=True)
+class PlanResult:
+    """The outcome of :func:`plan`.
 
-    run = SegmentRun(task, ModeConfig(mode.name, False, mode.init_mode, mode.human_obstacles), config,
-                     forecaster=forecaster)
-    _planning_moment([run], config, Timers(), ShapeBucket())
-    search = run.searches[-1] if run.searches else {}
-    solved = sum(e.get("nlps_solved", 0) for e in run.nlp_events)
-    if run.plan is None:
-        return PlanResult(None, None, None, run.failure_reason or "nothing to plan", search, solved)
-    return PlanResult(run.plan.skeleton, np.asarray(run.plan.trajectory), run.plan.solution, None, search, solved)
+    Attributes:
+      skeleton: the chosen skeleton (None when planning failed).
+      trajectory: ``[T + 1, 2]`` its robot path from the start (None when planning failed).
+      solution: its NLP solution (None when planning failed).
+      failure_reason: why there is no plan, or None.
+      search: the search's numbers (``length``, ``count``, ``ranked``, ``seconds``, ``error``).
+      nlps_solved: NLPs solved until the first feasible one (or all).
+    """
+
+    skeleton: Skeleton | None
+    trajectory: np.ndarray | None
+    solution: NLPSolution | None
+    failure_reason: str | None
+    search: dict
+    nlps_solved: int
+
+
+def plan(task: SegmentTask, mode: ModeConfig = SINGLE, config: PlannerConfig = PlannerConfig(), *,
+         forecaster: Forecaster = ground_truth_forecaster) -> PlanResult:
+    """Single planning at step 0 without execution: one planning moment of a single-planning run.
+
+    Args:
+      task: the task (e.g. :func:`lgpjax.lgp.ground_truth.ground_truth_task`).
+      mode: path initialisation and human discs (default: the reference's single planning).
+      config: planner settings.
+      forecaster: ``(task, step) -> HumanForecast`` (default: the task's true human).
+    """
+    run = Run(task, replace(mode, replan=False), config, forecaster=forecaster)
+    outcome = drive([run.moment(Timers().stage)], config, Timers(), ShapeBucket())[0]
+    search = outcome.searches[-1] if outcome.searches else {}
+    solved = sum(e.get("nlps_solved", 0) for e in outcome.nlp_events)
+    if outcome.plan is None or not outcome.plan.skeleton:
+        return PlanResult(None, None, None, outcome.failure or "nothing to plan", search, solved)
+    p = outcome.plan
+    return PlanResult(p.skeleton, np.asarray(p.trajectory), p.solution, None, search, solved)

@@ -1,4 +1,4 @@
-"""Planning from a state: search, candidate NLPs, ranking order, the running skeleton's re-solve.
+"""Planning pieces: settings, search, candidate NLPs (with timing variants), ranking order, re-solves.
 
 The three levels of LGP for one planning moment (step ``t``, robot at ``x_0``):
 
@@ -15,10 +15,23 @@ The three levels of LGP for one planning moment (step ``t``, robot at ``x_0``):
    tie is ordered by the skeleton's position in the search's lexicographic enumeration
    (action tuples compared as strings, the order :meth:`SearchResult.skeletons` yields).
 
-The running skeleton of Dynamic LGP is re-solved from the elapsed time
-(:func:`remaining_problem`): the actions whose phase has not ended, as an NLP from the
+Timing variants (:func:`candidate_variants`): with a mode's ``waits`` ``(0, w_1, ..)``, a
+skeleton whose move ``i`` goes into a location the forecast human occupies (inside its
+area circle at some step of the move or the holds that follow it, nominal timing) gets
+one variant per ``w``: ``w`` idle steps (a free ``wait`` phase) before the first such move.
+With a mode's ``park`` every variant ends with a free ``park`` phase up to the forecast's
+last step. Ranking uses the variant without a wait; all variants of a candidate are
+solved in one batch and the cheapest feasible one is taken (ties: the shorter wait).
+
+The running plan of Dynamic LGP is re-solved from the elapsed time
+(:func:`remaining_problem`): its phases that have not ended, as an NLP from the
 robot's current position with the first ``e`` steps of the first remaining phase
-already done, warm-started from the previous solution shifted in time.
+already done, warm-started from the previous solution shifted in time; a park phase is
+re-timed to end with the forecast.
+
+Time base: :attr:`PlannerConfig.dt` is the planner step of a run; the NLPs are built
+with it, a forecast with another ``dt`` is an error, the executor's speeds use it, and
+:attr:`PlannerConfig.frames_per_step` converts recording frames to planner steps.
 """
 
 from __future__ import annotations
@@ -35,7 +48,11 @@ from lgpjax.errors import ConfigError
 from lgpjax.geometry.forecast import HumanForecast
 from lgpjax.lgp.human_obstacles import HumanObstacles, human_obstacles
 from lgpjax.lgp.nlp_calls import NLPSettings
-from lgpjax.lgp.skeleton_nlp import Phase, PhaseDurations, skeleton_nlp, skeleton_phases
+from lgpjax.lgp.phases import (
+    DEFAULT_DT, Phase, PhaseDurations, actions_of, rebased, remaining_phases, skeleton_phases, timed_phases, with_park,
+)
+from lgpjax.data.format import FRAME_RATE_HZ
+from lgpjax.lgp.skeleton_nlp import phases_nlp
 from lgpjax.lgp.task import SegmentTask
 from lgpjax.nlp.problem import NLPProblem, NLPSolution, Waypoint, Weights
 from lgpjax.symbolic import UnreachableGoalError, ground, make_problem, search
@@ -63,6 +80,14 @@ class PlannerConfig:
       weights: NLP cost weights.
       margin: NLP clearance margin (m) on the smooth distance.
       nlp: solver settings.
+      dt: the planner step (s): the one time base of a run (module docstring).
+      recording_rate_hz: frames per second of the recordings (MoGaze: 120); a planner
+        step is ``recording_rate_hz * dt`` frames (an integer).
+      feasibility_check: how Dynamic LGP checks the running skeleton at a trigger:
+        ``remaining``: its remaining actions must lead from ``s_t`` to the goal;
+        ``reference``: the reference's check, the *whole* skeleton (executed actions
+        included) applied from ``s_t`` while a move remains; when it fails the robot
+        waits one trigger and searches at the next.
     """
 
     trigger_period: int = 10
@@ -75,8 +100,26 @@ class PlannerConfig:
     weights: Weights = Weights()
     margin: float = 0.0
     nlp: NLPSettings = NLPSettings()
+    dt: float = DEFAULT_DT
+    recording_rate_hz: float = FRAME_RATE_HZ
+    feasibility_check: Literal["remaining", "reference"] = "remaining"
+
+    @property
+    def frames_per_step(self) -> int:
+        """Recording frames per planner step (``recording_rate_hz * dt``)."""
+        return int(round(self.recording_rate_hz * self.dt))
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.dt, (int, float)) and self.dt > 0):
+            raise ConfigError(f"planner.dt must be > 0, got {self.dt!r}")
+        if not (isinstance(self.recording_rate_hz, (int, float)) and self.recording_rate_hz > 0):
+            raise ConfigError(f"planner.recording_rate_hz must be > 0, got {self.recording_rate_hz!r}")
+        frames = self.recording_rate_hz * self.dt
+        if abs(frames - round(frames)) > 1e-9 or round(frames) < 1:
+            raise ConfigError(f"planner.recording_rate_hz * planner.dt must be a whole number of frames >= 1, "
+                              f"got {frames!r}")
+        if self.feasibility_check not in ("remaining", "reference"):
+            raise ConfigError(f"planner.feasibility_check must be remaining or reference, got {self.feasibility_check!r}")
         for name in ("trigger_period", "timeout_steps", "max_skeletons", "candidates_per_round"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
@@ -100,18 +143,30 @@ class ModeConfig:
         skeleton of that search is feasible). True: Dynamic LGP (Algorithm 1).
       init_mode: path initialisation of new candidates, ``outer`` or ``nearest``.
       human_obstacles: how the human enters the NLPs.
+      park: after its last action the robot keeps planning a free ``park`` phase up to the
+        end of the human's forecast (re-optimised at every trigger in Dynamic LGP), so it
+        stays clear of the human after its own task.
+      waits: idle lengths (steps) of the timing variants of each candidate (module
+        docstring); ``(0,)``: no variants.
     """
 
     name: str = "dynamic"
     replan: bool = True
     init_mode: Literal["outer", "nearest"] = "nearest"
     human_obstacles: HumanObstacles = HumanObstacles("current")
+    park: bool = False
+    waits: tuple[int, ...] = (0,)
 
     def __post_init__(self) -> None:
         if not self.name or not all(ch.isalnum() or ch in "_-" for ch in self.name):
             raise ConfigError(f"mode name must be a non-empty word of letters, digits, _ or -, got {self.name!r}")
         if self.init_mode not in ("outer", "nearest"):
             raise ConfigError(f"mode {self.name}: init_mode must be outer or nearest, got {self.init_mode!r}")
+        waits = tuple(self.waits)
+        if (not waits or waits[0] != 0 or any(not isinstance(w, int) or isinstance(w, bool) or w < 0 for w in waits)
+                or len(set(waits)) != len(waits)):
+            raise ConfigError(f"mode {self.name}: waits must be distinct integers >= 0 starting with 0, got {list(waits)}")
+        object.__setattr__(self, "waits", waits)
 
 
 SINGLE = ModeConfig("single", replan=False, init_mode="outer", human_obstacles=HumanObstacles("placements"))
@@ -120,17 +175,22 @@ DYNAMIC = ModeConfig("dynamic", replan=True, init_mode="nearest", human_obstacle
 
 @dataclass(frozen=True)
 class Candidate:
-    """One skeleton of a search with its NLP.
+    """One skeleton of a search with its timing variants' NLPs.
 
     Attributes:
       skeleton: the actions.
       index: its position in the search's lexicographic enumeration (the tie-break).
-      problem: its trajectory NLP from the planning moment.
+      variants: ``(phases, problem)`` per timing variant, the one without a wait first.
     """
 
     skeleton: Skeleton
     index: int
-    problem: NLPProblem
+    variants: tuple[tuple[tuple[Phase, ...], NLPProblem], ...]
+
+    @property
+    def problem(self) -> NLPProblem:
+        """The NLP without a wait (the one ranked)."""
+        return self.variants[0][1]
 
 
 def search_skeletons(task: SegmentTask, state: frozenset[Fact], cap: int) -> tuple[list[Skeleton], int, int, float, str | None]:
@@ -148,6 +208,81 @@ def search_skeletons(task: SegmentTask, state: frozenset[Fact], cap: int) -> tup
     return skeletons, int(result.length), int(result.count), time.perf_counter() - start, None
 
 
+def check_forecast(forecast: HumanForecast, config: PlannerConfig) -> None:
+    """Raise :class:`ConfigError` when ``forecast``'s step is not the planner's (one time base)."""
+    if abs(float(forecast.dt) - float(config.dt)) > 1e-12:
+        raise ConfigError(f"the human forecast has dt = {forecast.dt!r} s but the planner plans at dt = {config.dt!r} s; "
+                          "build the forecast at the planner's step")
+
+
+def park_end(forecast: HumanForecast, mode: ModeConfig, elapsed: int = 0) -> int | None:
+    """The plan step a park phase ends at: the forecast's last step (None without ``mode.park``)."""
+    return elapsed + forecast.n_steps - 1 if mode.park and forecast.n_steps > 1 else None
+
+
+def occupied_move(phases: Sequence[Phase], forecast: HumanForecast, task: SegmentTask) -> int | None:
+    """Index (among the skeleton's actions) of the first move into a location the forecast human
+    occupies (inside its area circle) at some step of that move or of the holds after it."""
+    n = forecast.n_steps
+    if n == 0:
+        return None
+    actions = [p for p in phases if not p.free]
+    for i, phase in enumerate(actions):
+        if phase.action[0] != "move":
+            continue
+        end = phase.end
+        for later in actions[i + 1:]:
+            if later.action[0] == "move":
+                break
+            end = later.end
+        lo, hi = phase.start + 1, min(end, n - 1)
+        if lo > hi:
+            continue
+        loc = task.scene.location(phase.location)
+        d = np.linalg.norm(forecast.positions[lo: hi + 1] - np.asarray(loc.center, float), axis=1)
+        if np.any(d <= loc.area_radius):
+            return i
+    return None
+
+
+def phases_problem(task: SegmentTask, phases: Sequence[Phase], x0: np.ndarray, x_prev: np.ndarray | None,
+                   forecast: HumanForecast, mode: ModeConfig, config: PlannerConfig, problem_id: str) -> NLPProblem:
+    """The NLP of timed ``phases`` from ``x0`` with the mode's initialisation and human discs."""
+    horizon = phases[-1].end
+    humans = human_obstacles(forecast, task.scene, mode.human_obstacles, horizon)
+    problem = phases_nlp(phases, task.scene, x0, problem_id=problem_id, init_mode=mode.init_mode,
+                         extra_obstacles=humans, weights=config.weights, dt=config.dt, margin=config.margin)
+    return _with_previous(problem, x_prev)
+
+
+def candidate_variants(
+    task: SegmentTask,
+    skeleton: Skeleton,
+    x0: np.ndarray,
+    x_prev: np.ndarray | None,
+    forecast: HumanForecast,
+    mode: ModeConfig,
+    config: PlannerConfig,
+    problem_id: str,
+) -> tuple[tuple[tuple[Phase, ...], NLPProblem], ...]:
+    """``(phases, problem)`` of every timing variant of ``skeleton`` (module docstring), no wait first."""
+    park = park_end(forecast, mode)
+    nominal = timed_phases(skeleton, config.durations, park_until=park)
+    waits = [0]
+    where = None
+    if len(mode.waits) > 1:
+        where = occupied_move(nominal, forecast, task)
+        if where is not None:
+            waits = list(mode.waits)
+    out = []
+    for w in waits:
+        phases = nominal if w == 0 else timed_phases(skeleton, config.durations, wait_before=where, wait=w,
+                                                      park_until=park)
+        pid = problem_id if w == 0 else f"{problem_id}|w{w}"
+        out.append((tuple(phases), phases_problem(task, phases, x0, x_prev, forecast, mode, config, pid)))
+    return tuple(out)
+
+
 def candidate_problem(
     task: SegmentTask,
     skeleton: Skeleton,
@@ -158,14 +293,8 @@ def candidate_problem(
     config: PlannerConfig,
     problem_id: str,
 ) -> NLPProblem:
-    """The NLP of ``skeleton`` from ``x0`` with the mode's initialisation and human discs."""
-    horizon = skeleton_phases(skeleton, config.durations)[-1].end
-    humans = human_obstacles(forecast, task.scene, mode.human_obstacles, horizon)
-    problem = skeleton_nlp(
-        skeleton, task.scene, x0, problem_id=problem_id, durations=config.durations, init_mode=mode.init_mode,
-        extra_obstacles=humans, weights=config.weights, margin=config.margin,
-    )
-    return _with_previous(problem, x_prev)
+    """The NLP of ``skeleton`` from ``x0`` with the mode's initialisation and human discs (no wait)."""
+    return candidate_variants(task, skeleton, x0, x_prev, forecast, mode, config, problem_id)[0][1]
 
 
 def _with_previous(problem: NLPProblem, x_prev: np.ndarray | None) -> NLPProblem:
@@ -197,14 +326,6 @@ def rank_order(costs: Sequence[float], indices: Sequence[int], tie_rtol: float) 
     return out
 
 
-def remaining_phases(phases: Sequence[Phase], elapsed: int) -> tuple[int, int]:
-    """``(i, e)``: the first phase that has not ended after ``elapsed`` plan steps, and its steps done."""
-    for i, phase in enumerate(phases):
-        if phase.end > elapsed:
-            return i, max(0, elapsed - phase.start)
-    return len(phases), 0
-
-
 def shift_problem(problem: NLPProblem, elapsed: int) -> NLPProblem:
     """The NLP with its first ``elapsed`` steps done: step ``s`` becomes ``s - elapsed``.
 
@@ -230,7 +351,7 @@ def shift_problem(problem: NLPProblem, elapsed: int) -> NLPProblem:
 
 def remaining_problem(
     task: SegmentTask,
-    skeleton: Skeleton,
+    phases: Sequence[Phase],
     elapsed_plan_steps: int,
     x0: np.ndarray,
     x_prev: np.ndarray | None,
@@ -240,26 +361,28 @@ def remaining_problem(
     warm: NLPSolution | None,
     warm_shift: int,
     problem_id: str,
-) -> tuple[NLPProblem, int]:
-    """``(problem, first)``: the running skeleton's NLP from now, and the index of its first remaining action.
+) -> tuple[NLPProblem, list[Phase]]:
+    """``(problem, phases)``: the running plan's NLP from now and its phases from now (rebased to 0).
 
     Args:
-      task, skeleton: the task and the running skeleton (all its actions).
-      elapsed_plan_steps: steps of the skeleton executed so far.
+      task: the task.
+      phases: the running plan's timed phases (plan steps; all of them).
+      elapsed_plan_steps: steps of the plan executed so far.
       x0, x_prev: the robot's position now and one step before.
       forecast: the human from now.
-      mode, config: settings.
-      warm: the previous solution of this skeleton (warm start), or None.
+      mode, config: settings (a park phase is re-timed to end with ``forecast``).
+      warm: the previous solution of this plan (warm start), or None.
       warm_shift: steps elapsed since ``warm``'s ``x_0``.
       problem_id: the NLP's id.
     """
     from lgpjax.nlp.warm import shifted_warm_start
 
-    phases = skeleton_phases(skeleton, config.durations)
     first, done = remaining_phases(phases, elapsed_plan_steps)
-    rest = skeleton[first:]
-    full = skeleton_nlp(rest, task.scene, x0, problem_id=problem_id, durations=config.durations,
-                        init_mode=mode.init_mode, weights=config.weights, margin=config.margin)
+    rest = rebased(phases[first:])
+    if mode.park:
+        rest = with_park(rest, park_end(forecast, mode, done))
+    full = phases_nlp(rest, task.scene, x0, problem_id=problem_id, init_mode=mode.init_mode,
+                      weights=config.weights, dt=config.dt, margin=config.margin)
     problem = shift_problem(full, done)
     humans = human_obstacles(forecast, task.scene, mode.human_obstacles, problem.T)
     static = tuple(o for o in full.obstacles)
@@ -268,42 +391,11 @@ def remaining_problem(
         init, multipliers = shifted_warm_start(warm, warm_shift, problem.T)
     problem = dataclasses.replace(problem, obstacles=static + humans, init=np.asarray(init, float),
                                   init_multipliers=multipliers)
-    return _with_previous(problem, x_prev), first
+    return _with_previous(problem, x_prev), rest
 
 
-@dataclass(frozen=True)
-class PlanResult:
-    """The outcome of :func:`plan`.
-
-    Attributes:
-      skeleton: the chosen skeleton (None when planning failed).
-      trajectory: ``[T + 1, 2]`` its robot path from the start (None when planning failed).
-      solution: its NLP solution (None when planning failed).
-      failure_reason: why there is no plan, or None.
-      search: the search's numbers (``length``, ``count``, ``ranked``, ``seconds``, ``error``).
-      nlps_solved: NLPs solved until the first feasible one (or all).
-    """
-
-    skeleton: Skeleton | None
-    trajectory: np.ndarray | None
-    solution: NLPSolution | None
-    failure_reason: str | None
-    search: dict
-    nlps_solved: int
-
-
-def plan(task: SegmentTask, mode: ModeConfig = SINGLE, config: PlannerConfig = PlannerConfig(), *,
-         forecaster=None) -> PlanResult:
-    """Single planning at step 0: search, rank every tie-shortest skeleton, solve in rank order.
-
-    Args:
-      task: the task (e.g. :func:`lgpjax.lgp.ground_truth.ground_truth_task`).
-      mode: path initialisation and human discs (default: the reference's single planning).
-      config: planner settings.
-      forecaster: ``(task, step) -> HumanForecast`` (default: the task's true human).
-    """
-    from lgpjax.lgp.lockstep import plan_once
-
-    if forecaster is None:
-        return plan_once(task, mode, config)
-    return plan_once(task, mode, config, forecaster=forecaster)
+__all__ = [
+    "Action", "Candidate", "ModeConfig", "PlannerConfig", "Skeleton", "actions_of", "candidate_problem",
+    "candidate_variants", "check_forecast", "park_end", "rank_order", "remaining_phases", "remaining_problem",
+    "search_skeletons", "shift_problem", "skeleton_phases",
+]

@@ -13,85 +13,37 @@ Waypoint equalities ``||x_s - c_L|| - r_lim(L) = 0``:
 * pick / place phases at the start of a skeleton (the robot is already at ``L``)
   hold from step 1 to their end.
 
-The last phase ends at ``t = T``, so the last waypoint is (or ends on) the goal
-manifold.
+The last action ends on the goal manifold. Free phases (``wait`` before a move, ``park``
+after the last action; :mod:`lgpjax.lgp.phases`) add no waypoint: the robot may move
+anywhere the obstacle inequalities allow.
 
 Initial path: straight segments between one target point per phase, chosen by the
 path-initialisation mode, each over its phase: ``outer`` takes the fixed landmark
 of each limit circle; ``nearest`` takes the point of the circle nearest to the
-previous target (the start first). Pick / place phases hold the point.
+previous target (the start first). Pick / place and free phases hold the point.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from lgpjax.errors import LgpjaxError
+from lgpjax.lgp.phases import DEFAULT_DT, Action, Phase, PhaseDurations, action_location, skeleton_phases  # noqa: F401
 from lgpjax.nlp.problem import Multipliers, NLPProblem, Obstacle, Waypoint, Weights
 from lgpjax.scene import Scene
 
 InitMode = Literal["outer", "nearest"]
-Action = Sequence[str]
-
-
-@dataclass(frozen=True)
-class PhaseDurations:
-    """Phase lengths in steps of ``dt`` (the paper's: move 30, pick 5, place 5 at 10 Hz)."""
-
-    move: int = 30
-    pick: int = 5
-    place: int = 5
-
-    def of(self, action: str) -> int:
-        try:
-            return int(getattr(self, action))
-        except AttributeError:
-            raise LgpjaxError(f"no phase duration for action {action!r} (known: move, pick, place)") from None
-
-
-@dataclass(frozen=True)
-class Phase:
-    """One action of a skeleton in time: steps ``start + 1 .. end`` (``end - start`` steps)."""
-
-    action: tuple[str, ...]
-    location: str
-    start: int
-    end: int
-
-
-def action_location(action: Action) -> str:
-    """The location an action happens at: ``move L`` -> L, ``pick X L`` / ``place X L`` -> L."""
-    name = action[0]
-    if name == "move" and len(action) == 2:
-        return action[1]
-    if name in ("pick", "place") and len(action) == 3:
-        return action[2]
-    raise LgpjaxError(f"cannot place action {list(action)} in the scene (expected move L, pick X L, place X L)")
-
-
-def skeleton_phases(skeleton: Sequence[Action], durations: PhaseDurations = PhaseDurations()) -> list[Phase]:
-    """The phases of ``skeleton`` in order; ``phases[-1].end`` is the horizon ``T``."""
-    if not skeleton:
-        raise LgpjaxError("an empty skeleton has no trajectory")
-    phases, t = [], 0
-    for action in skeleton:
-        location = action_location(action)
-        n = durations.of(action[0])
-        if n < 1:
-            raise LgpjaxError(f"phase of {list(action)} has {n} steps; need at least 1")
-        phases.append(Phase(tuple(str(a) for a in action), location, t, t + n))
-        t += n
-    return phases
 
 
 def _waypoints(phases: Sequence[Phase], scene: Scene) -> list[Waypoint]:
     """Move ends and the holds through the pick / place phases that follow them (module docstring)."""
     waypoints: list[Waypoint] = []
     for phase in phases:
+        if phase.free:
+            continue
         loc = scene.location(phase.location)
         center, radius = (float(loc.center[0]), float(loc.center[1])), loc.limit_radius
         if phase.action[0] == "move":
@@ -139,7 +91,7 @@ def skeleton_nlp(
     init_mode: InitMode = "outer",
     extra_obstacles: Sequence[Obstacle] = (),
     weights: Weights = Weights(),
-    dt: float = 0.1,
+    dt: float = DEFAULT_DT,
     margin: float = 0.0,
     init: np.ndarray | None = None,
     init_multipliers: Multipliers | None = None,
@@ -158,8 +110,28 @@ def skeleton_nlp(
       init: optional warm-start trajectory ``[T, 2]`` (e.g. a shifted previous solution).
       init_multipliers: optional warm-start multipliers.
     """
+    return phases_nlp(skeleton_phases(skeleton, durations), scene, x0, problem_id=problem_id, init_mode=init_mode,
+                      extra_obstacles=extra_obstacles, weights=weights, dt=dt, margin=margin, init=init,
+                      init_multipliers=init_multipliers)
+
+
+def phases_nlp(
+    phases: Sequence[Phase],
+    scene: Scene,
+    x0: Sequence[float],
+    *,
+    problem_id: str = "skeleton",
+    init_mode: InitMode = "outer",
+    extra_obstacles: Sequence[Obstacle] = (),
+    weights: Weights = Weights(),
+    dt: float = DEFAULT_DT,
+    margin: float = 0.0,
+    init: np.ndarray | None = None,
+    init_multipliers: Multipliers | None = None,
+) -> NLPProblem:
+    """The NLP of timed ``phases`` (:mod:`lgpjax.lgp.phases`, first starting at 0): as :func:`skeleton_nlp`;
+    a free phase (``wait`` / ``park``) adds no waypoint and holds the previous target in the initial path."""
     start = np.asarray(x0, dtype=float)
-    phases = skeleton_phases(skeleton, durations)
     waypoints = _waypoints(phases, scene)
     if init is None:
         init = straight_path(start, phases, initial_targets(phases, scene, start, init_mode))

@@ -18,19 +18,22 @@ are built directly (tests, scripted scenarios) with :func:`make_task`.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from lgpjax.data.format import FRAME_RATE_HZ
 from lgpjax.errors import LgpjaxError
 from lgpjax.geometry.forecast import HumanForecast
+from lgpjax.lgp.phases import DEFAULT_DT
 from lgpjax.scene import Scene
-from lgpjax.symbolic import Domain, Problem, make_problem
+from lgpjax.symbolic import Domain, Problem, ground, make_problem
 from lgpjax.symbolic.problem import Fact
 
-FRAMES_PER_STEP = 12
-"""120 Hz recording frames per 10 Hz planner step."""
+FRAMES_PER_STEP = int(round(FRAME_RATE_HZ * DEFAULT_DT))
+"""Recording frames per planner step at the default rates (a run's: ``PlannerConfig.frames_per_step``)."""
 
 
 class TaskError(LgpjaxError):
@@ -88,6 +91,11 @@ class SegmentTask:
                 raise TaskError(f"task {self.name}: object_start[{obj!r}] must be a finite (x, y, z), got {xyz!r}")
         if self.frames_per_step < 1:
             raise TaskError(f"task {self.name}: frames_per_step must be >= 1, got {self.frames_per_step}")
+
+    @functools.cached_property
+    def grounded(self):
+        """The grounded problem (:func:`lgpjax.symbolic.ground`), built once per task."""
+        return ground(self.domain, self.problem)
 
     @property
     def robot_start(self) -> tuple[float, float]:
