@@ -1,5 +1,7 @@
 # Experiment A of the paper: the segment's recorded human (ground truth), degraded, and the
-# robot doing the rest; single planning and Dynamic LGP on every selected set-table segment.
+# robot doing the rest; on every selected set-table segment the paper's single planning and
+# Dynamic LGP, and the same two planning in time (the whole forecast human as a moving disc,
+# waiting variants, a final park phase) beside them.
 # Read by `lgpjax eval --config configs/experiment_gt.yaml --out DIR` (lgpjax.eval.config.ExperimentConfig;
 # strict keys and types: a misspelt key is an error naming it). Every value below is the default.
 
@@ -26,7 +28,11 @@ planner:
   lookahead_steps: null   # the human's intention window in steps: objects it carries within it count as done; null: whole forecast
   tie_rtol: 1.0e-9        # ranking costs within 1e-9 * max(1, |cost|) of a run's first are a tie, broken by lexicographic skeleton order
   candidates_per_round: 1 # candidates of each segment solved per rank round (1: strictly in rank order)
-  durations:              # phase lengths in steps at 10 Hz
+  feasibility_check: remaining  # Dynamic LGP's check of the running skeleton: remaining (its remaining actions from
+                                # s_t) or reference (the whole skeleton from s_t, then one trigger of waiting)
+  dt: 0.1                 # the planner step (s): the one time base of NLPs, forecasts and execution
+  recording_rate_hz: 120.0  # recording frames per second (a planner step is 120 * 0.1 = 12 frames)
+  durations:              # phase lengths in planner steps
     move: 30
     pick: 5
     place: 5
@@ -55,7 +61,7 @@ executor:
 
 # --- the planning modes, run in this order on every segment
 modes:
-  - name: single          # single planning: plan once at step 0, execute open loop
+  - name: single          # the paper's single planning: plan once at step 0, execute open loop
     replan: false
     init_mode: outer      # straight initial paths through the fixed landmarks of the limit circles
     human_obstacles:
@@ -63,7 +69,9 @@ modes:
       stride: 10          # (used by kind sampled only)
       half_window: 10     # (used by kind sampled only)
       radius: null        # null: the human's radius
-  - name: dynamic         # Dynamic LGP (Algorithm 1): re-plan every trigger_period steps
+    park: false           # no final park phase: the robot stops planning after its last action
+    waits: [0]            # no waiting variants
+  - name: dynamic         # the paper's Dynamic LGP (Algorithm 1): re-plan every trigger_period steps
     replan: true
     init_mode: nearest    # straight initial paths through the nearest points of the limit circles
     human_obstacles:
@@ -71,6 +79,29 @@ modes:
       stride: 10
       half_window: 10
       radius: null
+    park: false
+    waits: [0]
+  - name: single_in_time  # single planning in time: the forecast human as a disc moving along its path over the
+    replan: false         # whole horizon, waiting variants, and a final park phase until the human's forecast ends
+    init_mode: nearest
+    human_obstacles:
+      kind: moving
+      stride: 10
+      half_window: 10
+      radius: null
+    park: true            # after its last action the robot keeps clear of the human until the forecast ends
+    waits: [0, 10, 20, 40]  # each candidate also solved with 10 / 20 / 40 idle steps before its first move into a
+                            # location the forecast human occupies; the cheapest feasible variant is taken
+  - name: dynamic_in_time # Dynamic LGP in time: as single_in_time, re-planned and re-optimised at every trigger
+    replan: true
+    init_mode: nearest
+    human_obstacles:
+      kind: moving
+      stride: 10
+      half_window: 10
+      radius: null
+    park: true
+    waits: [0, 10, 20, 40]
 reference_mode: single    # path ratio = a mode's path length / this mode's, on segments where both succeed
 
 # --- report

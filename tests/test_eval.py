@@ -144,9 +144,12 @@ def test_summary_against_hand_computed_values():
     assert dynamic["task_time_reduction"]["std"] == pytest.approx(0.1)
     assert dynamic["replans"]["mean"] == pytest.approx(4.5)
     assert dynamic["symbolic_plan_time"]["n"] == 14
-    expected = [3 / 4, 3 / 5, 3 / 7, 3 / 8, 1.0]
+    expected = [3 / 4, 3 / 5, 3 / 7, 3 / 8, 3 / 2]  # 3 / n uncapped, as the reference computes it
     assert s["dynamic"]["iou_reference"]["mean"] == pytest.approx(np.mean(expected))
     assert s["dynamic"]["iou_reference"]["std"] == pytest.approx(np.std(expected))
+    assert s["dynamic"]["iou_reference_capped"]["mean"] == pytest.approx(np.mean(expected[:4] + [1.0]))
+    # with every segment carrying at least 3 objects the capped and uncapped formulas agree
+    assert reference_iou([4, 5, 7], 3) == reference_iou([4, 5, 7], 3, capped=True)
     assert reference_iou([0, 3], 3)["n"] == 1
     assert single["failure_reasons"] == {"no feasible skeleton": 1} and dynamic["failure_reasons"] == {"collision": 1}
     assert dynamic["nlp"]["nlps_solved"] == 6
@@ -157,6 +160,8 @@ def test_summary_against_hand_computed_values():
     assert loose["replans"]["mean"] == pytest.approx((3 + 5 + 6) / 3)
     assert single["ignoring_collisions"]["success_rate"] == pytest.approx(2 / 3)
     assert dynamic["collisions"]["runs"] == 1
+    assert dynamic["interference"]["runs_with_collisions_during_task"] == 1  # never finished: during
+    assert dynamic["interference"]["collisions_after_task"] == 0
     from lgpjax.eval.metrics import human_clearance
 
     path = {"robot_path": [[0, 0], [1, 0], [2, 0]], "human_path": [[0.5, 0.0], [1.0, 0.25]],

@@ -15,9 +15,14 @@ Per mode, over the evaluated segments:
 * **replans**: symbolic searches per run (the first plan included), over the successful
   runs;
 * **IoU as the reference computes it**: mean over every segment of the selected tasks
-  *before* the carry-count filter of ``min(carries_kept, n) / n`` with ``n`` the segment's
-  carry count (the ground-truth human does ``carries_kept`` of them; for Experiment A,
-  3 / n); not a set IoU;
+  *before* the carry-count filter of ``carries_kept / n`` (uncapped) with ``n`` the
+  segment's carry count (the ground-truth human does ``carries_kept`` of them; for
+  Experiment A, 3 / n); not a set IoU. ``iou_reference_capped`` (``min(carries_kept, n) /
+  n``) is given beside it: the two differ only when some segment has fewer carries than
+  the human keeps;
+* **interference** (:mod:`lgpjax.lgp.record`): per run the minimum clearance to the true
+  human, the steps within 0.5 m of it, and collisions during the robot's task vs after it
+  finished; per mode their statistics and the runs with a collision in each part;
 * ``ignoring_collisions``: success rate, task time reduction, path ratio and replans
   counted as the reference implementation does, without the clearance check against the
   true human (a run whose only fault was a collision counts as a success);
@@ -126,9 +131,40 @@ def _path_ratios(runs: dict[tuple, dict], reference: dict[tuple, dict], ok) -> l
     return out
 
 
-def reference_iou(carry_counts: Sequence[int], carries_kept: int) -> dict:
-    """Mean / std of ``min(carries_kept, n) / n`` over segments with ``n >= 1`` carries (module docstring)."""
-    return _stats([min(carries_kept, n) / n for n in carry_counts if n >= 1])
+def reference_iou(carry_counts: Sequence[int], carries_kept: int, *, capped: bool = False) -> dict:
+    """Mean / std of ``carries_kept / n`` (``capped``: ``min(carries_kept, n) / n``) over segments with
+    ``n >= 1`` carries (module docstring)."""
+    return _stats([(min(carries_kept, n) if capped else carries_kept) / n for n in carry_counts if n >= 1])
+
+
+def run_interference(record: dict) -> dict:
+    """The record's interference numbers (computed from its paths and collisions for older records)."""
+    if "interference" in record:
+        return record["interference"]
+    from lgpjax.lgp.record import interference
+
+    scene = record.get("scene", {})
+    return interference(np.asarray(record.get("robot_path", []), float).reshape(-1, 2),
+                        np.asarray(record.get("human_path", []), float).reshape(-1, 2),
+                        scene.get("human_radius", 0.2), scene.get("robot_radius", 0.1), record.get("collisions", []),
+                        record.get("robot_done_step"))
+
+
+def _interference_stats(runs: Sequence[dict]) -> dict:
+    """Per-mode interference (module docstring)."""
+    values = [run_interference(r) for r in runs]
+    clear = [v["min_human_clearance"] for v in values if v["min_human_clearance"] is not None]
+    return {
+        "min_human_clearance": _stats(clear),
+        "min_human_clearance_lowest": min(clear) if clear else None,
+        "steps_near_human": _stats([v["steps_near_human"] for v in values]),
+        "runs_with_collisions_during_task": sum(1 for v in values if v["collisions_during_task"] > 0),
+        "runs_with_collisions_after_task": sum(1 for v in values if v["collisions_after_task"] > 0),
+        "collisions_during_task": int(sum(v["collisions_during_task"] for v in values)),
+        "collisions_after_task": int(sum(v["collisions_after_task"] for v in values)),
+        "runs_with_human_collisions_during_task": sum(1 for v in values if v["human_collisions_during_task"] > 0),
+        "runs_with_human_collisions_after_task": sum(1 for v in values if v["human_collisions_after_task"] > 0),
+    }
 
 
 def summarize(
@@ -146,6 +182,7 @@ def summarize(
             by_mode[r["mode"]][segment_key(r)] = r
     ref = by_mode.get(reference_mode, {})
     iou_ref = reference_iou(reference_carry_counts, carries_kept)
+    iou_capped = reference_iou(reference_carry_counts, carries_kept, capped=True)
     out: dict = {}
     for mode in modes:
         runs = list(by_mode[mode].values())
@@ -180,6 +217,8 @@ def summarize(
                 "replans": _stats([r["n_replans"] for r in loose]),
             },
             "iou_reference": iou_ref,
+            "iou_reference_capped": iou_capped,
+            "interference": _interference_stats(runs),
             "iou_set": _stats([r["iou"] for r in runs]),
             "failure_reasons": dict(Counter(failure_kind(r["failure_reason"]) for r in runs if not r["success"])),
             "collisions": {

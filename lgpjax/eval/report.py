@@ -272,7 +272,7 @@ def animation_gif(record: dict, path: Path, stride: int, fps: int) -> None:
         predicted_disc.center = predicted[k] if k < len(predicted) else (np.nan, np.nan)
         for o, track in objects.items():
             markers[o].set_data([track[k, 0]], [track[k, 1]])
-        title.set_text(f"{record['task']} {record['mode']}  t = {k / 10:.1f} s"
+        title.set_text(f"{record['task']} {record['mode']}  t = {k * record.get('dt', 0.1):.1f} s"
                        + ("\n(red: actual human, dashed magenta: predicted)" if predicted.size else ""))
         return [trail, robot_disc, human_disc, predicted_disc, title, *markers.values()]
 
@@ -336,6 +336,21 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
                 cells.append(_fmt(paper[m].get(key), digits, percent))
             cells.append(_fmt(summary["modes"][m]["ignoring_collisions"][key], digits, percent))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "Interference with the true human per mode (min clearance and steps within 0.5 m: mean ± std over "
+              "the runs; collisions split at the end of the robot's last action):", "",
+              "| mode | min clearance to the human (m) | lowest (m) | steps within 0.5 m | runs with a collision "
+              "during the robot's task | after it | collisions during / after | with the human during / after |",
+              "|---|---|---|---|---|---|---|---|"]
+    for m in modes:
+        x = summary["modes"][m].get("interference")
+        if not x:
+            continue
+        lines.append(f"| {m} | {_fmt(x['min_human_clearance'])} | {_fmt(x['min_human_clearance_lowest'])} | "
+                     f"{_fmt(x['steps_near_human'], 1)} | {x['runs_with_collisions_during_task']} | "
+                     f"{x['runs_with_collisions_after_task']} | {x['collisions_during_task']} / "
+                     f"{x['collisions_after_task']} | {x['runs_with_human_collisions_during_task']} / "
+                     f"{x['runs_with_human_collisions_after_task']} runs |")
+    lines += ["", "Modes: " + "; ".join(_mode_text(m, config) for m in config.modes) + "."]
     lines += ["", "Failures by kind:", ""]
     for m in modes:
         reasons = summary["modes"][m]["failure_reasons"]
@@ -373,13 +388,35 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
                   "told the predicted human (cut after its "
                   f"{config.prediction.carries_kept} predicted carries), the executor checks the recorded human "
                   f"(cut after its {config.human.carries_kept} recorded carries)." if predicted else
-                  "IoU (the reference's formula) = mean of min(k, n) / n "
+                  "IoU (the reference's formula) = mean of k / n "
                   f"(k = {config.human.carries_kept} carries kept by the human, n carries of the segment) over every "
                   f"segment of {', '.join(config.tasks)} before the {config.min_carries}-{config.max_carries} carry "
-                  "filter; set IoU = |human objects ∩ task objects| / |union| per evaluated segment."), ""]
+                  "filter (" + _capped_note(summary) + "); set IoU = |human objects ∩ task objects| / |union| per "
+                  "evaluated segment."), ""]
     for name in figures:
         lines += [f"![{name}]({name})", ""]
     return "\n".join(lines)
+
+
+def _mode_text(mode, config: ExperimentConfig) -> str:
+    """One line saying what a mode does."""
+    how = "Dynamic LGP, re-planning every trigger" if mode.replan else "single planning at step 0, open loop"
+    parts = [f"{mode.name}: {how}", f"{mode.init_mode} initial paths", f"human discs {mode.human_obstacles.kind}"]
+    if mode.park:
+        parts.append("a final park phase until the human's forecast ends")
+    if len(mode.waits) > 1:
+        parts.append("timing variants waiting " + "/".join(str(w) for w in mode.waits) + " steps")
+    if mode.replan:
+        parts.append(f"feasibility check {config.planner.feasibility_check}")
+    return ", ".join(parts)
+
+
+def _capped_note(summary: dict) -> str:
+    """The uncapped formula's value beside the capped one (they agree when every segment has n >= k)."""
+    rows = list(summary["modes"].values())
+    if not rows or "iou_reference_capped" not in rows[0]:
+        return "uncapped"
+    return f"uncapped; min(k, n) / n gives {_fmt(rows[0]['iou_reference_capped'], 4)}"
 
 
 def write_report(out: Path, records: Sequence[dict], summary: dict, config: ExperimentConfig) -> list[str]:

@@ -217,7 +217,7 @@ def _park_only(task, mode, config, snap, forecast, out: Outcome, pid: str, timer
     if until is None or until < 1:
         return out
     with timer("nlp"):
-        phases = timed_phases((), config.durations, park_until=until)
+        phases = timed_phases((), config.durations, park_until=until, park_at=_park_location(task, snap.robot))
         problem = phases_problem(task, phases, snap.robot, snap.robot_prev, forecast, mode, config, f"{pid}|park")
     solution = (yield Solve((problem,), config.nlp.reopt_starts, RESOLVE))[0]
     out.nlp_events.append({"kind": "park", "step": snap.step, "skeleton_length": 0, "T": int(problem.T),
@@ -226,6 +226,14 @@ def _park_only(task, mode, config, snap, forecast, out: Outcome, pid: str, timer
     if solution.feasible:
         out.plan = Plan((), tuple(phases), snap.step, np.asarray(solution.trajectory, float), solution, snap.step)
     return out
+
+
+def _park_location(task: SegmentTask, robot: np.ndarray) -> str:
+    """Where a park-only plan ends: the goal's ``agent-at`` location, else the location nearest the robot."""
+    goal = [f[1] for f in task.problem.goal_pos if f[0] == "agent-at" and len(f) == 2]
+    if goal:
+        return goal[0]
+    return min(task.scene.locations, key=lambda loc: float(np.linalg.norm(np.asarray(loc.center) - robot))).name
 
 
 def _search(task, mode, config, snap, forecast, state, out: Outcome, pid: str, timer):

@@ -7,7 +7,9 @@ anywhere the obstacles allow):
 
 * ``wait``: ``w`` idle steps inserted before a move (the timing variants of a search);
 * ``park``: after the last action, up to step ``park_until`` (the end of the human's
-  forecast), so the planner keeps the robot clear of the human after its own task.
+  forecast), so the planner keeps the robot clear of the human after its own task. Its
+  ``location`` is that of the last action (or the one given): the phase ends back on that
+  location's limit circle (:mod:`lgpjax.lgp.skeleton_nlp`).
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ class PhaseDurations:
 class Phase:
     """One action (or free phase) in time: steps ``start + 1 .. end`` (``end - start`` steps).
 
-    ``location`` is the action's location, None for a free phase (``wait`` / ``park``).
+    ``location`` is the action's location (a park phase's: where it ends), None for a wait.
     """
 
     action: tuple[str, ...]
@@ -74,12 +76,13 @@ def timed_phases(
     wait_before: int | None = None,
     wait: int = 0,
     park_until: int | None = None,
+    park_at: str | None = None,
 ) -> list[Phase]:
     """The phases of ``skeleton`` with a ``wait`` of ``wait`` steps before action ``wait_before``
     and a ``park`` phase from the last action's end to ``park_until`` (when it ends later).
 
-    ``phases[-1].end`` is the horizon ``T``. An empty skeleton with ``park_until >= 1`` is one
-    park phase.
+    ``phases[-1].end`` is the horizon ``T``. The park phase ends at the last action's location
+    (``park_at`` for an empty skeleton, which with ``park_until >= 1`` is one park phase).
     """
     phases, t = [], 0
     for i, action in enumerate(skeleton):
@@ -93,7 +96,8 @@ def timed_phases(
         phases.append(Phase(tuple(str(a) for a in action), location, t, t + n))
         t += n
     if park_until is not None and park_until > t:
-        phases.append(Phase(("park",), None, t, int(park_until)))
+        where = phases[-1].location if phases else park_at
+        phases.append(Phase(("park",), where, t, int(park_until)))
     if not phases:
         raise LgpjaxError("an empty skeleton has no trajectory")
     return phases
@@ -135,7 +139,9 @@ def rebased(phases: Sequence[Phase]) -> list[Phase]:
 def with_park(phases: Sequence[Phase], park_until: int | None) -> list[Phase]:
     """``phases`` without their park phase, then a park phase up to ``park_until`` when that ends later."""
     kept = [p for p in phases if p.action[0] != "park"]
+    old = [p for p in phases if p.action[0] == "park"]
     end = kept[-1].end if kept else (phases[0].start if phases else 0)
+    where = kept[-1].location if kept else (old[0].location if old else None)
     if park_until is not None and park_until > end:
-        kept.append(Phase(("park",), None, end, int(park_until)))
+        kept.append(Phase(("park",), where, end, int(park_until)))
     return kept

@@ -171,6 +171,12 @@ class ModeConfig:
 
 SINGLE = ModeConfig("single", replan=False, init_mode="outer", human_obstacles=HumanObstacles("placements"))
 DYNAMIC = ModeConfig("dynamic", replan=True, init_mode="nearest", human_obstacles=HumanObstacles("current"))
+SINGLE_IN_TIME = ModeConfig("single_in_time", replan=False, init_mode="nearest", human_obstacles=HumanObstacles("moving"),
+                            park=True, waits=(0, 10, 20, 40))
+"""Single planning in time: the forecast human as a moving disc over the whole horizon, waits, a final park."""
+DYNAMIC_IN_TIME = ModeConfig("dynamic_in_time", replan=True, init_mode="nearest",
+                             human_obstacles=HumanObstacles("moving"), park=True, waits=(0, 10, 20, 40))
+"""Dynamic LGP in time: as :data:`SINGLE_IN_TIME`, re-planned and re-optimised at every trigger."""
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,10 @@ Waypoint equalities ``||x_s - c_L|| - r_lim(L) = 0``:
   hold from step 1 to their end.
 
 The last action ends on the goal manifold. Free phases (``wait`` before a move, ``park``
-after the last action; :mod:`lgpjax.lgp.phases`) add no waypoint: the robot may move
-anywhere the obstacle inequalities allow.
+after the last action; :mod:`lgpjax.lgp.phases`) constrain nothing while they last: the
+robot may move anywhere the obstacle inequalities allow. A park phase ends back on the
+limit circle of its location (``Waypoint(T, c, r)``, so that ``agent-at`` holds when the
+human is gone; an NLP also needs at least one waypoint).
 
 Initial path: straight segments between one target point per phase, chosen by the
 path-initialisation mode, each over its phase: ``outer`` takes the fixed landmark
@@ -43,6 +45,9 @@ def _waypoints(phases: Sequence[Phase], scene: Scene) -> list[Waypoint]:
     waypoints: list[Waypoint] = []
     for phase in phases:
         if phase.free:
+            if phase.action[0] == "park" and phase.location is not None:
+                loc = scene.location(phase.location)
+                waypoints.append(Waypoint(phase.end, (float(loc.center[0]), float(loc.center[1])), loc.limit_radius))
             continue
         loc = scene.location(phase.location)
         center, radius = (float(loc.center[0]), float(loc.center[1])), loc.limit_radius
@@ -66,6 +71,8 @@ def initial_targets(phases: Sequence[Phase], scene: Scene, x0: np.ndarray, init_
         if phase.action[0] == "move":
             loc = scene.location(phase.location)
             target = loc.landmark() if init_mode == "outer" else loc.nearest_limit_point(target)
+        elif phase.action[0] == "park" and phase.location is not None:
+            target = scene.location(phase.location).nearest_limit_point(target)
         targets.append(np.asarray(target, dtype=float))
     return targets
 
@@ -130,7 +137,8 @@ def phases_nlp(
     init_multipliers: Multipliers | None = None,
 ) -> NLPProblem:
     """The NLP of timed ``phases`` (:mod:`lgpjax.lgp.phases`, first starting at 0): as :func:`skeleton_nlp`;
-    a free phase (``wait`` / ``park``) adds no waypoint and holds the previous target in the initial path."""
+    a ``wait`` adds no waypoint, a ``park`` only its end (module docstring); in the initial path both hold
+    the previous target (a park phase from off its circle goes to the circle's nearest point)."""
     start = np.asarray(x0, dtype=float)
     waypoints = _waypoints(phases, scene)
     if init is None:
