@@ -95,7 +95,8 @@ def load_runs(config: ExperimentConfig, data_dir: str | Path | None = None, limi
     if not segments:
         raise ConfigError(_nothing_selected(config, directory, counts))
     domain = load_domain(config.domain_path())
-    tasks = [ground_truth_task(domain, dataset[s.recording], s, config.human) for s in segments]
+    tasks = [ground_truth_task(domain, dataset[s.recording], s, config.human, dt=config.planner.dt,
+                               recording_rate_hz=config.planner.recording_rate_hz) for s in segments]
     if not prediction.enabled:
         return tasks, counts, directory, {}
     from lgpjax.eval.prediction import run_task

@@ -13,85 +13,42 @@ Waypoint equalities ``||x_s - c_L|| - r_lim(L) = 0``:
 * pick / place phases at the start of a skeleton (the robot is already at ``L``)
   hold from step 1 to their end.
 
-The last phase ends at ``t = T``, so the last waypoint is (or ends on) the goal
-manifold.
+The last action ends on the goal manifold. Free phases (``wait`` before a move, ``park``
+after the last action; :mod:`lgpjax.lgp.phases`) constrain nothing while they last: the
+robot may move anywhere the obstacle inequalities allow. A park phase ends back on the
+limit circle of its location (``Waypoint(T, c, r)``, so that ``agent-at`` holds when the
+human is gone; an NLP also needs at least one waypoint).
 
 Initial path: straight segments between one target point per phase, chosen by the
 path-initialisation mode, each over its phase: ``outer`` takes the fixed landmark
 of each limit circle; ``nearest`` takes the point of the circle nearest to the
-previous target (the start first). Pick / place phases hold the point.
+previous target (the start first). Pick / place and free phases hold the point.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from lgpjax.errors import LgpjaxError
+from lgpjax.lgp.phases import DEFAULT_DT, Action, Phase, PhaseDurations, action_location, skeleton_phases  # noqa: F401
 from lgpjax.nlp.problem import Multipliers, NLPProblem, Obstacle, Waypoint, Weights
 from lgpjax.geometry.scene import Scene
 
 InitMode = Literal["outer", "nearest"]
-Action = Sequence[str]
-
-
-@dataclass(frozen=True)
-class PhaseDurations:
-    """Phase lengths in steps of ``dt`` (the paper's: move 30, pick 5, place 5 at 10 Hz)."""
-
-    move: int = 30
-    pick: int = 5
-    place: int = 5
-
-    def of(self, action: str) -> int:
-        try:
-            return int(getattr(self, action))
-        except AttributeError:
-            raise LgpjaxError(f"no phase duration for action {action!r} (known: move, pick, place)") from None
-
-
-@dataclass(frozen=True)
-class Phase:
-    """One action of a skeleton in time: steps ``start + 1 .. end`` (``end - start`` steps)."""
-
-    action: tuple[str, ...]
-    location: str
-    start: int
-    end: int
-
-
-def action_location(action: Action) -> str:
-    """The location an action happens at: ``move L`` -> L, ``pick X L`` / ``place X L`` -> L."""
-    name = action[0]
-    if name == "move" and len(action) == 2:
-        return action[1]
-    if name in ("pick", "place") and len(action) == 3:
-        return action[2]
-    raise LgpjaxError(f"cannot place action {list(action)} in the scene (expected move L, pick X L, place X L)")
-
-
-def skeleton_phases(skeleton: Sequence[Action], durations: PhaseDurations = PhaseDurations()) -> list[Phase]:
-    """The phases of ``skeleton`` in order; ``phases[-1].end`` is the horizon ``T``."""
-    if not skeleton:
-        raise LgpjaxError("an empty skeleton has no trajectory")
-    phases, t = [], 0
-    for action in skeleton:
-        location = action_location(action)
-        n = durations.of(action[0])
-        if n < 1:
-            raise LgpjaxError(f"phase of {list(action)} has {n} steps; need at least 1")
-        phases.append(Phase(tuple(str(a) for a in action), location, t, t + n))
-        t += n
-    return phases
 
 
 def _waypoints(phases: Sequence[Phase], scene: Scene) -> list[Waypoint]:
     """Move ends and the holds through the pick / place phases that follow them (module docstring)."""
     waypoints: list[Waypoint] = []
     for phase in phases:
+        if phase.free:
+            if phase.action[0] == "park" and phase.location is not None:
+                loc = scene.location(phase.location)
+                waypoints.append(Waypoint(phase.end, (float(loc.center[0]), float(loc.center[1])), loc.limit_radius))
+            continue
         loc = scene.location(phase.location)
         center, radius = (float(loc.center[0]), float(loc.center[1])), loc.limit_radius
         if phase.action[0] == "move":
@@ -114,6 +71,8 @@ def initial_targets(phases: Sequence[Phase], scene: Scene, x0: np.ndarray, init_
         if phase.action[0] == "move":
             loc = scene.location(phase.location)
             target = loc.landmark() if init_mode == "outer" else loc.nearest_limit_point(target)
+        elif phase.action[0] == "park" and phase.location is not None:
+            target = scene.location(phase.location).nearest_limit_point(target)
         targets.append(np.asarray(target, dtype=float))
     return targets
 
@@ -139,7 +98,7 @@ def skeleton_nlp(
     init_mode: InitMode = "outer",
     extra_obstacles: Sequence[Obstacle] = (),
     weights: Weights = Weights(),
-    dt: float = 0.1,
+    dt: float = DEFAULT_DT,
     margin: float = 0.0,
     init: np.ndarray | None = None,
     init_multipliers: Multipliers | None = None,
@@ -158,8 +117,29 @@ def skeleton_nlp(
       init: optional warm-start trajectory ``[T, 2]`` (e.g. a shifted previous solution).
       init_multipliers: optional warm-start multipliers.
     """
+    return phases_nlp(skeleton_phases(skeleton, durations), scene, x0, problem_id=problem_id, init_mode=init_mode,
+                      extra_obstacles=extra_obstacles, weights=weights, dt=dt, margin=margin, init=init,
+                      init_multipliers=init_multipliers)
+
+
+def phases_nlp(
+    phases: Sequence[Phase],
+    scene: Scene,
+    x0: Sequence[float],
+    *,
+    problem_id: str = "skeleton",
+    init_mode: InitMode = "outer",
+    extra_obstacles: Sequence[Obstacle] = (),
+    weights: Weights = Weights(),
+    dt: float = DEFAULT_DT,
+    margin: float = 0.0,
+    init: np.ndarray | None = None,
+    init_multipliers: Multipliers | None = None,
+) -> NLPProblem:
+    """The NLP of timed ``phases`` (:mod:`lgpjax.lgp.phases`, first starting at 0): as :func:`skeleton_nlp`;
+    a ``wait`` adds no waypoint, a ``park`` only its end (module docstring); in the initial path both hold
+    the previous target (a park phase from off its circle goes to the circle's nearest point)."""
     start = np.asarray(x0, dtype=float)
-    phases = skeleton_phases(skeleton, durations)
     waypoints = _waypoints(phases, scene)
     if init is None:
         init = straight_path(start, phases, initial_targets(phases, scene, start, init_mode))
