@@ -165,6 +165,17 @@ def test_view_refuses_an_index_html_that_is_a_directory(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "index.html" in err and "directory" in err, err
 
 
+def test_a_field_of_an_unexpected_form_is_one_error_line_naming_the_run(tmp_path, capsys):
+    d = tmp_path / "ev"
+    d.mkdir()
+    record = synthetic_record("p9_9#0", "dynamic")
+    record["scene"]["obstacles"][0]["center"] = 5
+    (d / "segments.jsonl").write_text(json.dumps(synthetic_record()) + "\n" + json.dumps(record) + "\n")
+    assert main(["view", str(d)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "run 2 (p9_9#0 dynamic): a field of an unexpected form" in err, err
+
+
 @pytest.mark.parametrize("case", ["missing", "file", "no_results", "damaged", "not_a_record", "bad_path", "empty"])
 def test_view_errors_are_one_line_and_exit_2(tmp_path, capsys, case):
     d = tmp_path / "ev"

@@ -110,7 +110,7 @@ def _points(value) -> np.ndarray | None:
 
 
 def _num(value) -> float:
-    if isinstance(value, bool) or value is None:
+    if isinstance(value, (bool, str)) or value is None:
         raise TypeError
     return float(value)
 
@@ -294,36 +294,48 @@ class _Pool:
 
 
 def page_data(records: Sequence[dict], title: str = "") -> dict:
-    """The JSON the page embeds: one entry per run (in file order), scenes and human paths pooled."""
+    """The JSON the page embeds: one entry per run (in file order), scenes and human paths pooled.
+
+    A record whose fields have unexpected types is a :class:`ViewerError` naming the run.
+    """
     scenes, humans = _Pool(), _Pool()
     runs = []
     for i, r in enumerate(records):
-        robot = _points(r.get("robot_path", []))
-        human = _points(r.get("human_path", []))
-        predicted = _points(r.get("predicted_human_path", []))
-        runs.append(_clean({
-            "id": i,
-            "segment": _segment_label(r),
-            "segment_id": _segment_id(r),
-            "task": r.get("task"),
-            "mode": r.get("mode"),
-            "success": bool(r.get("success")),
-            "failure_reason": r.get("failure_reason"),
-            "metrics": run_metrics(r),
-            "robot": _xy(robot if robot is not None else np.zeros((0, 2))),
-            "human": humans.index(_xy(human if human is not None else np.zeros((0, 2)))),
-            "predicted": _xy(predicted) if predicted is not None and len(predicted) else None,
-            "objects": _objects(r),
-            "plans": _plans(r),
-            "planning": _planning_events(r),
-            "collisions": [{"step": c.get("step"), "name": c.get("name"), "clearance": c.get("clearance")}
-                           for c in r.get("collisions") or [] if isinstance(c, dict)],
-            "events": [{"step": e.get("step"), "action": " ".join(map(str, e.get("action") or [])),
-                        "done": bool(e.get("done")), "why": e.get("why")}
-                       for e in r.get("events") or [] if isinstance(e, dict)],
-            "robot_done_step": r.get("robot_done_step"),
-            "human_end_step": r.get("human_end_step"),
-            "scene": scenes.index(_scene(r)),
-        }))
+        try:
+            runs.append(_run_data(i, r, scenes, humans))
+        except (TypeError, ValueError, KeyError, IndexError, AttributeError) as error:
+            raise ViewerError(f"run {i + 1} ({r.get('task')!s:.60} {r.get('mode')!s:.20}): a field of an unexpected "
+                              f"form ({type(error).__name__}: {str(error)[:120]})") from None
     return {"title": title, "near_human_m": NEAR_HUMAN_M, "runs": runs, "scenes": scenes.items,
             "human_paths": humans.items}
+
+
+def _run_data(i: int, r: dict, scenes: _Pool, humans: _Pool) -> dict:
+    """One run's entry of :func:`page_data`."""
+    robot = _points(r.get("robot_path", []))
+    human = _points(r.get("human_path", []))
+    predicted = _points(r.get("predicted_human_path", []))
+    return _clean({
+        "id": i,
+        "segment": _segment_label(r),
+        "segment_id": _segment_id(r),
+        "task": r.get("task"),
+        "mode": r.get("mode"),
+        "success": bool(r.get("success")),
+        "failure_reason": None if r.get("failure_reason") is None else str(r.get("failure_reason")),
+        "metrics": run_metrics(r),
+        "robot": _xy(robot if robot is not None else np.zeros((0, 2))),
+        "human": humans.index(_xy(human if human is not None else np.zeros((0, 2)))),
+        "predicted": _xy(predicted) if predicted is not None and len(predicted) else None,
+        "objects": _objects(r),
+        "plans": _plans(r),
+        "planning": _planning_events(r),
+        "collisions": [{"step": c["step"], "name": str(c.get("name")), "clearance": _finite(c.get("clearance"), 4)}
+                       for c in r.get("collisions") or [] if isinstance(c, dict) and _is_int(c.get("step"))],
+        "events": [{"step": e["step"], "action": " ".join(map(str, e.get("action") or [])),
+                    "done": bool(e.get("done")), "why": None if e.get("why") is None else str(e.get("why"))}
+                   for e in r.get("events") or [] if isinstance(e, dict) and _is_int(e.get("step"))],
+        "robot_done_step": r.get("robot_done_step") if _is_int(r.get("robot_done_step")) else None,
+        "human_end_step": r.get("human_end_step") if _is_int(r.get("human_end_step")) else None,
+        "scene": scenes.index(_scene(r)),
+    })
