@@ -101,12 +101,15 @@ def test_metrics_are_computed_from_the_paths_when_the_record_lacks_them():
     assert m["failure_kind"] == "collision: human" and m["collisions"] == 2
     # robot_done_step 40: the collision at step 30 happens during the robot's task, the one at 50 after it
     assert (m["human_collision_steps_during"], m["human_collision_steps_after"]) == (1, 1)
-    r["robot_done_step"] = None
-    assert viewer_data.run_metrics(r)["human_collision_steps_after"] is None
+    r["robot_done_step"] = None  # the robot never finished: every collision is during its task
+    m = viewer_data.run_metrics(r)
+    assert (m["human_collision_steps_during"], m["human_collision_steps_after"]) == (2, 0)
     # recorded interference values win over the computed ones
-    r["interference"] = {"min_clearance_human": 0.123, "steps_within_0.5m": 7}
+    r["interference"] = {"min_human_clearance": 0.123, "steps_near_human": 7, "human_collisions_during_task": 0,
+                         "human_collisions_after_task": 5}
     m = viewer_data.run_metrics(r)
     assert (m["min_clearance_human"], m["steps_near_human"]) == (0.123, 7)
+    assert (m["human_collision_steps_during"], m["human_collision_steps_after"]) == (0, 5)
     assert viewer_data.run_metrics(synthetic_record())["failure_kind"] == "none"
 
 
@@ -341,11 +344,12 @@ def test_recorded_plan_trajectories_are_what_the_robot_executed(evaluation):
     checked = 0
     for r in _records(evaluation):
         robot = np.asarray(r["robot_path"])
-        moments = [(p["step"], p["x"]) for p in r["plans"]] + [(e["step"], e["x"]) for e in r["nlp"] if "x" in e]
-        moments.sort(key=lambda m: m[0])
-        assert moments, (r["task"], r["mode"])
-        for i, (step, x) in enumerate(moments):
-            until = moments[i + 1][0] if i + 1 < len(moments) else len(robot) - 1
+        trajectories = [(p["step"], p["x"]) for p in r["plans"] if "x" in p]
+        trajectories += [(e["step"], e["x"]) for e in r["nlp"] if "x" in e]
+        assert trajectories, (r["task"], r["mode"])
+        moments = sorted({e["step"] for e in r["nlp"]} | {p["step"] for p in r["plans"]})
+        for step, x in trajectories:
+            until = next((m for m in moments if m > step), len(robot) - 1)  # a later moment may change the plan
             n = min(len(x), until - step + 1, len(robot) - step)
             np.testing.assert_allclose(robot[step: step + n], np.asarray(x)[:n], atol=6e-4)
             checked += n

@@ -2,14 +2,15 @@
 
 :func:`read_results` reads ``DIR/segments.jsonl`` (read only), :func:`page_data` turns its
 records into the JSON the page embeds: per run the recorded paths, plans, planning events,
-collisions, picks and places, and the table's metrics (:func:`run_metrics`). Fields an
-evaluation may or may not record are computed here when absent:
+collisions, picks and places, and the table's metrics (:func:`run_metrics`). The
+interference numbers are the record's ``interference`` where it has them, else computed
+here from its paths and collisions (older records):
 
 * clearance to the human ``c_t = ||x_t - p_t|| - rho - r_h`` at the steps ``t`` with a
   human (``x_t`` robot, ``p_t`` human, ``rho`` and ``r_h`` their radii); the run's
   minimum ``min_t c_t`` and the number of steps with ``c_t < 0.5`` m;
-* collisions with the human while the robot's plan runs (``step <= robot_done_step``)
-  and after it.
+* collisions with the human while the robot's task runs (``step <= robot_done_step``;
+  every one when the robot never finished) and after it.
 
 Coordinates are rounded to 1 mm; a scene and a human path shared by several runs are
 stored once.
@@ -144,24 +145,20 @@ def run_metrics(record: dict) -> dict:
     """The table's numbers of one run: recorded values where the record has them, else computed (module docstring)."""
     gaps = human_clearances(record)
     finite = gaps[np.isfinite(gaps)]
-    min_clear = _first(record, ("interference", "min_clearance_human"), ("interference", "min_clearance"),
-                       ("min_clearance", "human"))
+    min_clear = _first(record, ("interference", "min_human_clearance"), ("min_clearance", "human"))
     if min_clear is None and finite.size:
         min_clear = float(finite.min())
-    near = _first(record, ("interference", "steps_within_0.5m"), ("interference", "steps_near_human"))
+    near = _first(record, ("interference", "steps_near_human"))
     if near is None:
         near = int(np.sum(finite < NEAR_HUMAN_M))
     collisions = [c for c in record.get("collisions") or [] if isinstance(c, dict)]
-    human_hits = sorted({int(c["step"]) for c in collisions if c.get("name") == "human" and _is_int(c.get("step"))})
-    done = record.get("robot_done_step")
-    during = _first(record, ("interference", "collisions_during_task"))
-    after = _first(record, ("interference", "collisions_after_task"))
-    if during is None or after is None:
-        if _is_int(done):
-            during = sum(1 for s in human_hits if s <= done)
-            after = len(human_hits) - during
-        else:
-            during, after = len(human_hits), None
+    during = _first(record, ("interference", "human_collisions_during_task"))
+    after = _first(record, ("interference", "human_collisions_after_task"))
+    if during is None or after is None:  # from the record's (first 20) collisions
+        done = record.get("robot_done_step")
+        steps = [int(c["step"]) for c in collisions if c.get("name") == "human" and _is_int(c.get("step"))]
+        during = sum(1 for t in steps if not _is_int(done) or t <= done)
+        after = len(steps) - during
     reason = record.get("failure_reason")
     kind = record.get("failure_kind") if isinstance(record.get("failure_kind"), str) else failure_kind(
         reason if isinstance(reason, str) or reason is None else str(reason))
@@ -322,6 +319,7 @@ def _run_data(i: int, r: dict, scenes: _Pool, humans: _Pool) -> dict:
         "task": r.get("task"),
         "mode": r.get("mode"),
         "success": bool(r.get("success")),
+        "dt": _finite(r.get("dt"), 6) or 0.1,  # planner step (s); records without one are 10 Hz
         "failure_reason": None if r.get("failure_reason") is None else str(r.get("failure_reason")),
         "metrics": run_metrics(r),
         "robot": _xy(robot if robot is not None else np.zeros((0, 2))),

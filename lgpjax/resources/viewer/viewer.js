@@ -4,7 +4,7 @@
 (function () {
   "use strict";
   var SVG_NS = "http://www.w3.org/2000/svg";
-  var STEP_S = 0.1; // planner steps are 10 Hz
+  var DEFAULT_DT = 0.1; // planner step (s) of records that do not say: 10 Hz
   var MODE_COLORS = { single: "#2ca02c", dynamic: "#1f77b4" };
   var OTHER_COLORS = ["#ff7f0e", "#9467bd", "#8c564b", "#bcbd22", "#17becf"];
   var OBJECT_COLORS = { red: "#e41a1c", green: "#2e9e3e", blue: "#2f5fd0", pink: "#ff69b4" };
@@ -385,8 +385,12 @@
     step = Math.max(0, Math.min(state.maxStep, Math.round(step)));
     state.step = step;
     $("slider").value = step;
-    $("clock").textContent = "t = " + (step * STEP_S).toFixed(1) + " s (step " + step + " of " + state.maxStep + ")";
+    $("clock").textContent = "t = " + (step * stepSeconds()).toFixed(1) + " s (step " + step + " of " + state.maxStep + ")";
     state.panels.forEach(function (p) { drawPanel(p, step); });
+  }
+
+  function stepSeconds() {
+    return state.shown.length && state.shown[0].dt > 0 ? state.shown[0].dt : DEFAULT_DT;
   }
 
   function play() {
@@ -394,7 +398,7 @@
     if (state.step >= state.maxStep) setStep(0);
     state.playing = true;
     $("play").textContent = "pause";
-    var stepsPerTick = 1, interval = 100 / +$("speed").value;
+    var stepsPerTick = 1, interval = 1000 * stepSeconds() / +$("speed").value;
     if (interval < 20) { stepsPerTick = Math.round(20 / interval); interval = 20; }
     state.timer = window.setInterval(function () {
       if (state.step >= state.maxStep) { stop(); return; }
