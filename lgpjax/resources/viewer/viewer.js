@@ -294,9 +294,10 @@
           "the robot's plan ends (step " + run.robot_done_step + ")");
     }
     run.planning.forEach(function (e) {
-      if (e.kind === "reopt") {
+      if (e.kind !== "search") {  // a re-solve of the running skeleton, or another single NLP of the moment
+        var what = e.kind === "reopt" ? "re-solve of the running skeleton" : e.kind + " NLP";
         tip(svg("line", { "class": e.feasible ? "reopt" : "reopt-bad", x1: x(e.step), x2: x(e.step), y1: 1, y2: 9 }, t),
-            "step " + e.step + ": re-solve of the running skeleton (" + (e.feasible ? "feasible" : "infeasible") + ")");
+            "step " + e.step + ": " + what + " (" + (e.feasible ? "feasible" : "infeasible") + ")");
       } else {
         var cx = +x(e.step);
         tip(svg("polygon", { "class": e.feasible ? "search" : "search-failed",
