@@ -61,4 +61,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"{mode:>10} {row['n_segments']:>5} {rate:>8} {stat(row['task_time_reduction']):>14} "
               f"{stat(row['path_ratio']):>14} {stat(row['replans']):>12}")
     print(f"wall {summary['wall_s']:.1f} s on {summary['device']}; results in {args.out}")
+    if (args.out / "index.html").exists():
+        print(f"every run, interactive: {args.out / 'index.html'} (open it in a browser)")
     return 0
