@@ -444,6 +444,13 @@ def test_a_click_draws_the_segment_and_the_slider_moves_the_robot(page, evaluati
         else:
             assert human.get_attribute("visibility") == "hidden"
     assert page.locator("#clock").inner_text().startswith(f"t = {(n - 1) / 10:.1f} s")
+    # a click on the timeline jumps there: its middle is the middle of the longest run of the segment
+    longest = max(len(records[i]["robot_path"]) for i in mates) - 1
+    timeline = page.locator(f"svg.timeline[data-run='{chosen}']")
+    timeline.scroll_into_view_if_needed()
+    box = timeline.bounding_box()
+    page.mouse.click(box["x"] + box["width"] * (8 + 500) / 1016, box["y"] + 5)
+    assert abs(page.evaluate("window.lgpjaxViewer.step()") - longest / 2) <= max(1, longest / 100)
     # play advances the time; pause stops it
     page.eval_on_selector("#slider", "(e) => { e.value = 0; e.dispatchEvent(new Event('input')); }")
     page.click("#play")

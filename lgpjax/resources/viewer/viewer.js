@@ -316,7 +316,8 @@
     svg("line", { "class": "cursor", x1: 0, x2: 0, y1: 0, y2: 34 }, t);
     t.addEventListener("click", function (ev) {
       var box = t.getBoundingClientRect();
-      setStep(Math.round((ev.clientX - box.left) / box.width * n));
+      var vx = -8 + (ev.clientX - box.left) / box.width * 1016;  // the viewBox's x
+      setStep(Math.round(vx / 1000 * n));
     });
     return t;
   }
