@@ -46,7 +46,7 @@ def synthetic_record(task: str = "p1_1#0", mode: str = "dynamic", *, success: bo
         "robot_path": np.round(robot, 4).tolist(), "human_path": np.round(human, 4).tolist(),
         "completion_steps": n - 1, "robot_done_step": 40, "human_end_step": human_n,
         "task_time_reduction": 0.55, "path_length": float(np.sum(np.linalg.norm(np.diff(robot, axis=0), axis=1))),
-        "n_replans": 2,
+        "n_replans": 2, "iou": 0.6, "symbolic_plan_times": [0.01, 0.02],
         "nlp": [{"kind": "search", "step": 0, "skeleton_length": 4, "T": 40, "ranked": 2, "nlps_solved": 1,
                  "seconds": 0.25, "feasible": True, "rank_taken": 0},
                 {"kind": "reopt", "step": 10, "skeleton_length": 3, "T": 30, "nlps_solved": 1, "seconds": 0.1,
@@ -179,7 +179,8 @@ def test_a_field_of_an_unexpected_form_is_one_error_line_naming_the_run(tmp_path
     assert len(err.splitlines()) == 1 and "run 2 (p9_9#0 dynamic): a field of an unexpected form" in err, err
 
 
-@pytest.mark.parametrize("case", ["missing", "file", "no_results", "damaged", "not_a_record", "bad_path", "empty"])
+@pytest.mark.parametrize("case", ["missing", "file", "no_results", "damaged", "not_a_record", "bad_path", "empty",
+                                  "mistyped"])
 def test_view_errors_are_one_line_and_exit_2(tmp_path, capsys, case):
     d = tmp_path / "ev"
     if case == "file":
@@ -188,7 +189,8 @@ def test_view_errors_are_one_line_and_exit_2(tmp_path, capsys, case):
         d.mkdir()
     good = json.dumps(synthetic_record()) + "\n"
     lines = {"damaged": good + "{not json\n" + good, "not_a_record": good + "[1, 2]\n",
-             "bad_path": json.dumps({**synthetic_record(), "robot_path": [[0, "x"]]}) + "\n", "empty": "\n\n"}
+             "bad_path": json.dumps({**synthetic_record(), "robot_path": [[0, "x"]]}) + "\n", "empty": "\n\n",
+             "mistyped": good + json.dumps({**synthetic_record(), "success": "yes"}) + "\n"}
     if case in lines:
         (d / "segments.jsonl").write_text(lines[case])
     assert main(["view", str(d)]) == 2
@@ -196,7 +198,8 @@ def test_view_errors_are_one_line_and_exit_2(tmp_path, capsys, case):
     assert len(err.splitlines()) == 1 and err.startswith("lgpjax view: error: "), err
     expected = {"missing": "no such directory", "file": "not a directory", "no_results": "no segments.jsonl",
                 "damaged": "segments.jsonl:2: not a JSON record", "not_a_record": "segments.jsonl:2: not a segment record",
-                "bad_path": "'robot_path' must be a list", "empty": "no finished run"}[case]
+                "bad_path": "'robot_path' must be a list", "empty": "no finished run",
+                "mistyped": "segments.jsonl:2: field 'success' must be true/false"}[case]
     assert expected in err
     assert not (d / "index.html").exists() if d.is_dir() else True
 

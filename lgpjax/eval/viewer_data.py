@@ -28,6 +28,7 @@ import numpy as np
 
 from lgpjax.errors import LgpjaxError
 from lgpjax.eval.metrics import failure_kind, segment_key
+from lgpjax.eval.records import check_record
 
 SEGMENTS_FILE = "segments.jsonl"
 NEAR_HUMAN_M = 0.5
@@ -72,6 +73,7 @@ def read_results(directory: str | Path) -> list[dict]:
                 print(f"lgpjax view: note: {path}:{number}: an unfinished last line is left out", file=sys.stderr)
                 break
             raise ViewerError(f"{path}:{number}: not a JSON record ({error.msg} at column {error.colno})") from None
+        check_record(record, f"{path}:{number}")  # the fields the summary reads, typed as lgpjax eval writes them
         problem = _record_problem(record)
         if problem:
             raise ViewerError(f"{path}:{number}: not a segment record ({problem})")
