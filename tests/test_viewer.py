@@ -46,7 +46,7 @@ def synthetic_record(task: str = "p1_1#0", mode: str = "dynamic", *, success: bo
         "robot_path": np.round(robot, 4).tolist(), "human_path": np.round(human, 4).tolist(),
         "completion_steps": n - 1, "robot_done_step": 40, "human_end_step": human_n,
         "task_time_reduction": 0.55, "path_length": float(np.sum(np.linalg.norm(np.diff(robot, axis=0), axis=1))),
-        "n_replans": 2,
+        "n_replans": 2, "iou": 0.6, "symbolic_plan_times": [0.01, 0.02],
         "nlp": [{"kind": "search", "step": 0, "skeleton_length": 4, "T": 40, "ranked": 2, "nlps_solved": 1,
                  "seconds": 0.25, "feasible": True, "rank_taken": 0},
                 {"kind": "reopt", "step": 10, "skeleton_length": 3, "T": 30, "nlps_solved": 1, "seconds": 0.1,
@@ -101,12 +101,15 @@ def test_metrics_are_computed_from_the_paths_when_the_record_lacks_them():
     assert m["failure_kind"] == "collision: human" and m["collisions"] == 2
     # robot_done_step 40: the collision at step 30 happens during the robot's task, the one at 50 after it
     assert (m["human_collision_steps_during"], m["human_collision_steps_after"]) == (1, 1)
-    r["robot_done_step"] = None
-    assert viewer_data.run_metrics(r)["human_collision_steps_after"] is None
+    r["robot_done_step"] = None  # the robot never finished: every collision is during its task
+    m = viewer_data.run_metrics(r)
+    assert (m["human_collision_steps_during"], m["human_collision_steps_after"]) == (2, 0)
     # recorded interference values win over the computed ones
-    r["interference"] = {"min_clearance_human": 0.123, "steps_within_0.5m": 7}
+    r["interference"] = {"min_human_clearance": 0.123, "steps_near_human": 7, "human_collisions_during_task": 0,
+                         "human_collisions_after_task": 5}
     m = viewer_data.run_metrics(r)
     assert (m["min_clearance_human"], m["steps_near_human"]) == (0.123, 7)
+    assert (m["human_collision_steps_during"], m["human_collision_steps_after"]) == (0, 5)
     assert viewer_data.run_metrics(synthetic_record())["failure_kind"] == "none"
 
 
@@ -165,7 +168,19 @@ def test_view_refuses_an_index_html_that_is_a_directory(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "index.html" in err and "directory" in err, err
 
 
-@pytest.mark.parametrize("case", ["missing", "file", "no_results", "damaged", "not_a_record", "bad_path", "empty"])
+def test_a_field_of_an_unexpected_form_is_one_error_line_naming_the_run(tmp_path, capsys):
+    d = tmp_path / "ev"
+    d.mkdir()
+    record = synthetic_record("p9_9#0", "dynamic")
+    record["scene"]["obstacles"][0]["center"] = 5
+    (d / "segments.jsonl").write_text(json.dumps(synthetic_record()) + "\n" + json.dumps(record) + "\n")
+    assert main(["view", str(d)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "run 2 (p9_9#0 dynamic): a field of an unexpected form" in err, err
+
+
+@pytest.mark.parametrize("case", ["missing", "file", "no_results", "damaged", "not_a_record", "bad_path", "empty",
+                                  "mistyped"])
 def test_view_errors_are_one_line_and_exit_2(tmp_path, capsys, case):
     d = tmp_path / "ev"
     if case == "file":
@@ -174,7 +189,8 @@ def test_view_errors_are_one_line_and_exit_2(tmp_path, capsys, case):
         d.mkdir()
     good = json.dumps(synthetic_record()) + "\n"
     lines = {"damaged": good + "{not json\n" + good, "not_a_record": good + "[1, 2]\n",
-             "bad_path": json.dumps({**synthetic_record(), "robot_path": [[0, "x"]]}) + "\n", "empty": "\n\n"}
+             "bad_path": json.dumps({**synthetic_record(), "robot_path": [[0, "x"]]}) + "\n", "empty": "\n\n",
+             "mistyped": good + json.dumps({**synthetic_record(), "success": "yes"}) + "\n"}
     if case in lines:
         (d / "segments.jsonl").write_text(lines[case])
     assert main(["view", str(d)]) == 2
@@ -182,7 +198,8 @@ def test_view_errors_are_one_line_and_exit_2(tmp_path, capsys, case):
     assert len(err.splitlines()) == 1 and err.startswith("lgpjax view: error: "), err
     expected = {"missing": "no such directory", "file": "not a directory", "no_results": "no segments.jsonl",
                 "damaged": "segments.jsonl:2: not a JSON record", "not_a_record": "segments.jsonl:2: not a segment record",
-                "bad_path": "'robot_path' must be a list", "empty": "no finished run"}[case]
+                "bad_path": "'robot_path' must be a list", "empty": "no finished run",
+                "mistyped": "segments.jsonl:2: field 'success' must be true/false"}[case]
     assert expected in err
     assert not (d / "index.html").exists() if d.is_dir() else True
 
@@ -330,11 +347,12 @@ def test_recorded_plan_trajectories_are_what_the_robot_executed(evaluation):
     checked = 0
     for r in _records(evaluation):
         robot = np.asarray(r["robot_path"])
-        moments = [(p["step"], p["x"]) for p in r["plans"]] + [(e["step"], e["x"]) for e in r["nlp"] if "x" in e]
-        moments.sort(key=lambda m: m[0])
-        assert moments, (r["task"], r["mode"])
-        for i, (step, x) in enumerate(moments):
-            until = moments[i + 1][0] if i + 1 < len(moments) else len(robot) - 1
+        trajectories = [(p["step"], p["x"]) for p in r["plans"] if "x" in p]
+        trajectories += [(e["step"], e["x"]) for e in r["nlp"] if "x" in e]
+        assert trajectories, (r["task"], r["mode"])
+        moments = sorted({e["step"] for e in r["nlp"]} | {p["step"] for p in r["plans"]})
+        for step, x in trajectories:
+            until = next((m for m in moments if m > step), len(robot) - 1)  # a later moment may change the plan
             n = min(len(x), until - step + 1, len(robot) - step)
             np.testing.assert_allclose(robot[step: step + n], np.asarray(x)[:n], atol=6e-4)
             checked += n
@@ -429,6 +447,13 @@ def test_a_click_draws_the_segment_and_the_slider_moves_the_robot(page, evaluati
         else:
             assert human.get_attribute("visibility") == "hidden"
     assert page.locator("#clock").inner_text().startswith(f"t = {(n - 1) / 10:.1f} s")
+    # a click on the timeline jumps there: its middle is the middle of the longest run of the segment
+    longest = max(len(records[i]["robot_path"]) for i in mates) - 1
+    timeline = page.locator(f"svg.timeline[data-run='{chosen}']")
+    timeline.scroll_into_view_if_needed()
+    box = timeline.bounding_box()
+    page.mouse.click(box["x"] + box["width"] * (8 + 500) / 1016, box["y"] + 5)
+    assert abs(page.evaluate("window.lgpjaxViewer.step()") - longest / 2) <= max(1, longest / 100)
     # play advances the time; pause stops it
     page.eval_on_selector("#slider", "(e) => { e.value = 0; e.dispatchEvent(new Event('input')); }")
     page.click("#play")

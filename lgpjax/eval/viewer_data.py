@@ -2,14 +2,15 @@
 
 :func:`read_results` reads ``DIR/segments.jsonl`` (read only), :func:`page_data` turns its
 records into the JSON the page embeds: per run the recorded paths, plans, planning events,
-collisions, picks and places, and the table's metrics (:func:`run_metrics`). Fields an
-evaluation may or may not record are computed here when absent:
+collisions, picks and places, and the table's metrics (:func:`run_metrics`). The
+interference numbers are the record's ``interference`` where it has them, else computed
+here from its paths and collisions (older records):
 
 * clearance to the human ``c_t = ||x_t - p_t|| - rho - r_h`` at the steps ``t`` with a
   human (``x_t`` robot, ``p_t`` human, ``rho`` and ``r_h`` their radii); the run's
   minimum ``min_t c_t`` and the number of steps with ``c_t < 0.5`` m;
-* collisions with the human while the robot's plan runs (``step <= robot_done_step``)
-  and after it.
+* collisions with the human while the robot's task runs (``step <= robot_done_step``;
+  every one when the robot never finished) and after it.
 
 Coordinates are rounded to 1 mm; a scene and a human path shared by several runs are
 stored once.
@@ -27,6 +28,7 @@ import numpy as np
 
 from lgpjax.errors import LgpjaxError
 from lgpjax.eval.metrics import failure_kind, segment_key
+from lgpjax.eval.records import check_record
 
 SEGMENTS_FILE = "segments.jsonl"
 NEAR_HUMAN_M = 0.5
@@ -71,6 +73,7 @@ def read_results(directory: str | Path) -> list[dict]:
                 print(f"lgpjax view: note: {path}:{number}: an unfinished last line is left out", file=sys.stderr)
                 break
             raise ViewerError(f"{path}:{number}: not a JSON record ({error.msg} at column {error.colno})") from None
+        check_record(record, f"{path}:{number}")  # the fields the summary reads, typed as lgpjax eval writes them
         problem = _record_problem(record)
         if problem:
             raise ViewerError(f"{path}:{number}: not a segment record ({problem})")
@@ -110,7 +113,7 @@ def _points(value) -> np.ndarray | None:
 
 
 def _num(value) -> float:
-    if isinstance(value, bool) or value is None:
+    if isinstance(value, (bool, str)) or value is None:
         raise TypeError
     return float(value)
 
@@ -144,24 +147,20 @@ def run_metrics(record: dict) -> dict:
     """The table's numbers of one run: recorded values where the record has them, else computed (module docstring)."""
     gaps = human_clearances(record)
     finite = gaps[np.isfinite(gaps)]
-    min_clear = _first(record, ("interference", "min_clearance_human"), ("interference", "min_clearance"),
-                       ("min_clearance", "human"))
+    min_clear = _first(record, ("interference", "min_human_clearance"), ("min_clearance", "human"))
     if min_clear is None and finite.size:
         min_clear = float(finite.min())
-    near = _first(record, ("interference", "steps_within_0.5m"), ("interference", "steps_near_human"))
+    near = _first(record, ("interference", "steps_near_human"))
     if near is None:
         near = int(np.sum(finite < NEAR_HUMAN_M))
     collisions = [c for c in record.get("collisions") or [] if isinstance(c, dict)]
-    human_hits = sorted({int(c["step"]) for c in collisions if c.get("name") == "human" and _is_int(c.get("step"))})
-    done = record.get("robot_done_step")
-    during = _first(record, ("interference", "collisions_during_task"))
-    after = _first(record, ("interference", "collisions_after_task"))
-    if during is None or after is None:
-        if _is_int(done):
-            during = sum(1 for s in human_hits if s <= done)
-            after = len(human_hits) - during
-        else:
-            during, after = len(human_hits), None
+    during = _first(record, ("interference", "human_collisions_during_task"))
+    after = _first(record, ("interference", "human_collisions_after_task"))
+    if during is None or after is None:  # from the record's (first 20) collisions
+        done = record.get("robot_done_step")
+        steps = [int(c["step"]) for c in collisions if c.get("name") == "human" and _is_int(c.get("step"))]
+        during = sum(1 for t in steps if not _is_int(done) or t <= done)
+        after = len(steps) - during
     reason = record.get("failure_reason")
     kind = record.get("failure_kind") if isinstance(record.get("failure_kind"), str) else failure_kind(
         reason if isinstance(reason, str) or reason is None else str(reason))
@@ -294,36 +293,49 @@ class _Pool:
 
 
 def page_data(records: Sequence[dict], title: str = "") -> dict:
-    """The JSON the page embeds: one entry per run (in file order), scenes and human paths pooled."""
+    """The JSON the page embeds: one entry per run (in file order), scenes and human paths pooled.
+
+    A record whose fields have unexpected types is a :class:`ViewerError` naming the run.
+    """
     scenes, humans = _Pool(), _Pool()
     runs = []
     for i, r in enumerate(records):
-        robot = _points(r.get("robot_path", []))
-        human = _points(r.get("human_path", []))
-        predicted = _points(r.get("predicted_human_path", []))
-        runs.append(_clean({
-            "id": i,
-            "segment": _segment_label(r),
-            "segment_id": _segment_id(r),
-            "task": r.get("task"),
-            "mode": r.get("mode"),
-            "success": bool(r.get("success")),
-            "failure_reason": r.get("failure_reason"),
-            "metrics": run_metrics(r),
-            "robot": _xy(robot if robot is not None else np.zeros((0, 2))),
-            "human": humans.index(_xy(human if human is not None else np.zeros((0, 2)))),
-            "predicted": _xy(predicted) if predicted is not None and len(predicted) else None,
-            "objects": _objects(r),
-            "plans": _plans(r),
-            "planning": _planning_events(r),
-            "collisions": [{"step": c.get("step"), "name": c.get("name"), "clearance": c.get("clearance")}
-                           for c in r.get("collisions") or [] if isinstance(c, dict)],
-            "events": [{"step": e.get("step"), "action": " ".join(map(str, e.get("action") or [])),
-                        "done": bool(e.get("done")), "why": e.get("why")}
-                       for e in r.get("events") or [] if isinstance(e, dict)],
-            "robot_done_step": r.get("robot_done_step"),
-            "human_end_step": r.get("human_end_step"),
-            "scene": scenes.index(_scene(r)),
-        }))
+        try:
+            runs.append(_run_data(i, r, scenes, humans))
+        except (TypeError, ValueError, KeyError, IndexError, AttributeError) as error:
+            raise ViewerError(f"run {i + 1} ({r.get('task')!s:.60} {r.get('mode')!s:.20}): a field of an unexpected "
+                              f"form ({type(error).__name__}: {str(error)[:120]})") from None
     return {"title": title, "near_human_m": NEAR_HUMAN_M, "runs": runs, "scenes": scenes.items,
             "human_paths": humans.items}
+
+
+def _run_data(i: int, r: dict, scenes: _Pool, humans: _Pool) -> dict:
+    """One run's entry of :func:`page_data`."""
+    robot = _points(r.get("robot_path", []))
+    human = _points(r.get("human_path", []))
+    predicted = _points(r.get("predicted_human_path", []))
+    return _clean({
+        "id": i,
+        "segment": _segment_label(r),
+        "segment_id": _segment_id(r),
+        "task": r.get("task"),
+        "mode": r.get("mode"),
+        "success": bool(r.get("success")),
+        "dt": _finite(r.get("dt"), 6) or 0.1,  # planner step (s); records without one are 10 Hz
+        "failure_reason": None if r.get("failure_reason") is None else str(r.get("failure_reason")),
+        "metrics": run_metrics(r),
+        "robot": _xy(robot if robot is not None else np.zeros((0, 2))),
+        "human": humans.index(_xy(human if human is not None else np.zeros((0, 2)))),
+        "predicted": _xy(predicted) if predicted is not None and len(predicted) else None,
+        "objects": _objects(r),
+        "plans": _plans(r),
+        "planning": _planning_events(r),
+        "collisions": [{"step": c["step"], "name": str(c.get("name")), "clearance": _finite(c.get("clearance"), 4)}
+                       for c in r.get("collisions") or [] if isinstance(c, dict) and _is_int(c.get("step"))],
+        "events": [{"step": e["step"], "action": " ".join(map(str, e.get("action") or [])),
+                    "done": bool(e.get("done")), "why": None if e.get("why") is None else str(e.get("why"))}
+                   for e in r.get("events") or [] if isinstance(e, dict) and _is_int(e.get("step"))],
+        "robot_done_step": r.get("robot_done_step") if _is_int(r.get("robot_done_step")) else None,
+        "human_end_step": r.get("human_end_step") if _is_int(r.get("human_end_step")) else None,
+        "scene": scenes.index(_scene(r)),
+    })

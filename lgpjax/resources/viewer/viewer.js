@@ -4,7 +4,7 @@
 (function () {
   "use strict";
   var SVG_NS = "http://www.w3.org/2000/svg";
-  var STEP_S = 0.1; // planner steps are 10 Hz
+  var DEFAULT_DT = 0.1; // planner step (s) of records that do not say: 10 Hz
   var MODE_COLORS = { single: "#2ca02c", dynamic: "#1f77b4" };
   var OTHER_COLORS = ["#ff7f0e", "#9467bd", "#8c564b", "#bcbd22", "#17becf"];
   var OBJECT_COLORS = { red: "#e41a1c", green: "#2e9e3e", blue: "#2f5fd0", pink: "#ff69b4" };
@@ -294,9 +294,10 @@
           "the robot's plan ends (step " + run.robot_done_step + ")");
     }
     run.planning.forEach(function (e) {
-      if (e.kind === "reopt") {
+      if (e.kind !== "search") {  // a re-solve of the running skeleton, or another single NLP of the moment
+        var what = e.kind === "reopt" ? "re-solve of the running skeleton" : e.kind + " NLP";
         tip(svg("line", { "class": e.feasible ? "reopt" : "reopt-bad", x1: x(e.step), x2: x(e.step), y1: 1, y2: 9 }, t),
-            "step " + e.step + ": re-solve of the running skeleton (" + (e.feasible ? "feasible" : "infeasible") + ")");
+            "step " + e.step + ": " + what + " (" + (e.feasible ? "feasible" : "infeasible") + ")");
       } else {
         var cx = +x(e.step);
         tip(svg("polygon", { "class": e.feasible ? "search" : "search-failed",
@@ -315,7 +316,8 @@
     svg("line", { "class": "cursor", x1: 0, x2: 0, y1: 0, y2: 34 }, t);
     t.addEventListener("click", function (ev) {
       var box = t.getBoundingClientRect();
-      setStep(Math.round((ev.clientX - box.left) / box.width * n));
+      var vx = -8 + (ev.clientX - box.left) / box.width * 1016;  // the viewBox's x
+      setStep(Math.round(vx / 1000 * n));
     });
     return t;
   }
@@ -385,8 +387,12 @@
     step = Math.max(0, Math.min(state.maxStep, Math.round(step)));
     state.step = step;
     $("slider").value = step;
-    $("clock").textContent = "t = " + (step * STEP_S).toFixed(1) + " s (step " + step + " of " + state.maxStep + ")";
+    $("clock").textContent = "t = " + (step * stepSeconds()).toFixed(1) + " s (step " + step + " of " + state.maxStep + ")";
     state.panels.forEach(function (p) { drawPanel(p, step); });
+  }
+
+  function stepSeconds() {
+    return state.shown.length && state.shown[0].dt > 0 ? state.shown[0].dt : DEFAULT_DT;
   }
 
   function play() {
@@ -394,7 +400,7 @@
     if (state.step >= state.maxStep) setStep(0);
     state.playing = true;
     $("play").textContent = "pause";
-    var stepsPerTick = 1, interval = 100 / +$("speed").value;
+    var stepsPerTick = 1, interval = 1000 * stepSeconds() / +$("speed").value;
     if (interval < 20) { stepsPerTick = Math.round(20 / interval); interval = 20; }
     state.timer = window.setInterval(function () {
       if (state.step >= state.maxStep) { stop(); return; }
