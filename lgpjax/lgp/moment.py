@@ -278,8 +278,7 @@ def _search(task, mode, config, snap, forecast, state, out: Outcome, pid: str, t
         wait = sum(p.end - p.start for p in phases if p.action[0] == "wait")
         out.taken.append({"step": t, "skeleton": [list(a) for a in candidate.skeleton], "cost": float(solution.cost),
                           "ranking_cost": float(costs[position]), "rank": order.index(position), "wait": int(wait),
-                          "variants": len(candidate.variants),
-                          "x": _rounded(solution.trajectory)})  # plan steps 0 .. T from run step t, for the viewer
+                          "variants": len(candidate.variants)})
         return out
 
     while True:
