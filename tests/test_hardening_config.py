@@ -201,6 +201,25 @@ def _predict_with(name: str, text: str):
     return setup
 
 
+def _resume_other_code(w):
+    run = _copy_run(w, "other_code")
+    path = run / "identity.json"
+    identity = json.loads(path.read_text())
+    identity["code"]["files"]["lgpjax/lgp/planner.py"] = "0" * 16  # as if the planner had changed since
+    identity["code"]["sha256"] = "0" * 64
+    path.write_text(json.dumps(identity))
+    return ["eval", "--config", w.config, "--data-dir", w.data, "--out", run, "--resume"], [run]
+
+
+def _resume_other_version(w):
+    run = _copy_run(w, "other_version")
+    path = run / "identity.json"
+    identity = json.loads(path.read_text())
+    identity["code"]["version"] = "0.0.1"
+    path.write_text(json.dumps(identity))
+    return ["eval", "--config", w.config, "--data-dir", w.data, "--out", run, "--resume"], [run]
+
+
 @dataclass(frozen=True)
 class Case:
     """``setup(world) -> (argv, watched paths)``; the expected exit code, message fragment and
@@ -234,6 +253,10 @@ CASES = [
          "setting 'human.radius' must be a finite number, got inf"),
     Case("weights-alpha-nan", _eval_with("alpha.yaml", "planner:\n  weights:\n    alpha: .nan\n"),
          "setting 'planner.weights.alpha' must be a finite number, got nan"),
+    Case("no-stretch-of-the-tasks", _eval_with("default_tasks.yaml", "seed: 0\n", data=True),
+         "no segment selected: "),
+    Case("no-segment-with-the-carries", _eval_with("carries.yaml", "tasks: [set_table_1]\nmin_carries: 2\n", data=True),
+         "none of the 1 stretches of set_table_1 in"),
     Case("domain-etc-passwd", _eval_with("passwd.yaml", "domain: /etc/passwd\n"), "/etc/passwd: not a PDDL file",
          absent=("root:",)),
     Case("domain-dev-zero", _eval_with("zero_domain.yaml", "domain: /dev/zero\n"), "larger than 4 MiB"),
@@ -249,6 +272,8 @@ CASES = [
     Case("resume-record-string-for-object", _record_edit("string_segment", 0, _string_segment),
          "segments.jsonl:1: field 'segment' must be an object, got str"),
     Case("resume-other-data-dir", _resume_other_data, "the data differs from the run's"),
+    Case("resume-other-code", _resume_other_code, "the code differs from the run's (changed: lgpjax/lgp/planner.py)"),
+    Case("resume-other-version", _resume_other_version, "the run was made by lgpjax 0.0.1"),
     Case("resume-without-config-json", _resume_without_config_json, "config.json is missing"),
     Case("domain-inside-out", _domain_inside_out, "overlaps the input"),
     Case("segments-ends-in-ff-fe", _segments_tail_ff_fe, "segments.jsonl:3: not UTF-8 (invalid byte 0xff"),
@@ -297,10 +322,18 @@ def test_a_second_eval_on_a_locked_directory_is_refused_at_once(world):
     assert r.returncode == 2 and len(lines) == 1, r.stderr[-2000:]
     assert f"in use by another lgpjax eval (pid {os.getpid()})" in lines[0]
     assert _digest([run]) == before
-    # the lock goes with its holder: the same command now gets past it (to the next check)
+    # the lock goes with its holder, also one killed with SIGKILL: the same command now gets past it
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom lgpjax.eval.lock import output_lock\n"
+                               f"with output_lock({str(run)!r}):\n    print('locked', flush=True)\n    time.sleep(300)"],
+                              stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "locked"
+    r = run_cli(["eval", "--config", world.config, "--data-dir", world.data, "--out", run, "--resume"])
+    assert r.returncode == 2 and f"(pid {holder.pid})" in r.stderr
+    holder.kill()
+    holder.wait()
     (run / "config.json").write_text("[1, 2]\n")
     r = run_cli(["eval", "--config", world.config, "--data-dir", world.data, "--out", run, "--resume"])
-    assert r.returncode == 2 and "must be a JSON object" in r.stderr
+    assert r.returncode == 2 and "must be a JSON object" in r.stderr  # past the lock, at the next check
 
 
 def test_a_write_over_the_file_size_limit_is_one_line_naming_the_file(world):
