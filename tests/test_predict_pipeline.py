@@ -43,14 +43,15 @@ def dataset(data_dir):
 
 @pytest.fixture(scope="module")
 def trained(data_dir, tmp_path_factory):
-    """A tiny model trained through the CLI (no MJX goal term, so the step compiles quickly)."""
+    """A tiny model trained through the CLI (no MJX goal term, so the step compiles quickly); 200 steps (a few
+    seconds per network) are enough for the goal input to pay off on the walking windows."""
     work = tmp_path_factory.mktemp("predict_work")
     config = work / "tiny.yaml"
     config.write_text(
         f"name: tiny\ndata_dir: {data_dir}\nworkdir: {work}\n"
         "windows: {observed_steps: 4, predicted_steps: 10, train_chunks: 2, max_train_windows: 64, max_test_windows: 32}\n"
         "model: {hidden: 8}\nloss: {goal: 0.0}\n"
-        "train: {steps: 4, batch_size: 8, checkpoint_every: 2, warmup_steps: 0}\n"
+        "train: {steps: 200, batch_size: 8, checkpoint_every: 100, warmup_steps: 0, learning_rate: 0.01}\n"
         "policy: {steps: 50, rollouts_per_demo: 5}\n"
     )
     assert main(["predict", "train", "--config", str(config), "--no-progress"]) == 0
@@ -117,6 +118,12 @@ def test_train_eval_rollout_from_the_command_line(trained, dataset, tmp_path, ca
     joint, base = _zero_velocity_errors(config, dataset)
     assert o["zero_velocity"]["joint_deg"] == pytest.approx(joint, rel=1e-6)
     assert o["zero_velocity"]["base_cm"] == pytest.approx(base, rel=1e-6) and base > 1.0
+    # trained, the goal-conditioned pelvis network predicts where the person walks far better than holding
+    # the last pose, and better than the same network without the goal
+    walking = ev["kinds"]["pelvis"]
+    assert walking["goal"]["base_cm"] < 0.75 * walking["zero_velocity"]["base_cm"]
+    assert walking["goal"]["base_cm"] < walking["nogoal"]["base_cm"]
+    assert o["goal"]["base_cm"] < o["zero_velocity"]["base_cm"]
 
     segments = find_segments(dataset["p6_1"])
     assert segments
