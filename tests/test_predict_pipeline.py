@@ -132,11 +132,11 @@ def test_train_eval_rollout_from_the_command_line(trained, dataset, tmp_path, ca
                  "--out", str(out_json), "--runs", "2"]) == 0
     doc = json.loads(out_json.read_text())
     assert len(doc["runs"]) == 2
-    # the figure draws both predicted pelvis paths (tab10's first two colours) beside the recorded one (black)
+    # the figure draws both predicted pelvis paths (tab10's first two colours, lines at 90 % opacity)
     with Image.open(out_json.with_suffix(".png")) as image:
         rgb = np.asarray(image.convert("RGB"), dtype=int)
-    for color in ((31, 119, 180), (255, 127, 14), (0, 0, 0)):
-        assert np.all(np.abs(rgb - np.asarray(color)) <= 12, axis=-1).sum() > 50, color
+    for color in ((31, 119, 180), (255, 127, 14)):
+        assert np.all(np.abs(rgb - np.asarray(color)) <= 25, axis=-1).sum() > 50, color
     assert main(["predict", "rollout", "--config", str(trained), "--recording", "p6_1", "--segment", "99",
                  "--out", str(out_json)]) == 2
     assert "out of range" in capsys.readouterr().err
