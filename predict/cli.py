@@ -1,4 +1,11 @@
-"""``lgpjax predict train|eval|rollout``: the human-motion predictor from the command line."""
+"""``lgpjax predict train|eval|rollout``: the human-motion predictor from the command line.
+
+Every subcommand checks, before any work, the files it will write with
+:func:`lgpjax.fileio.check_output_path` against every file it reads (the config, the dataset's
+files, the model in the working directory), and reads checkpoints and ``policy.json`` with the
+one checked reader of each (:func:`predict.checkpoint.load_checkpoint`,
+:func:`predict.policy.read_policy_file`): bad input is one line on stderr and exit code 2.
+"""
 
 from __future__ import annotations
 
@@ -108,7 +115,7 @@ def _train(args) -> int:
     config = _config(args)
     enable_compilation_cache()
     report = train_all(config, restart=args.restart, progress=not args.no_progress,
-                       networks=tuple(args.network) if args.network else None)
+                       networks=tuple(args.network) if args.network else None, inputs=[args.config])
     print(f"trained in {report['seconds']['total']:.1f} s; checkpoints and reports in {report['workdir']}")
     return 0
 
@@ -119,7 +126,7 @@ def _eval(args) -> int:
 
     config = _config(args)
     enable_compilation_cache()
-    report = evaluate_all(config, progress=not args.no_progress, log=lambda s: None)
+    report = evaluate_all(config, progress=not args.no_progress, log=lambda s: None, inputs=[args.config])
     if args.json:
         print(json.dumps(report, indent=1))
     else:
@@ -129,21 +136,45 @@ def _eval(args) -> int:
     return 0
 
 
+def _rollout_outputs(args, config, inputs: list) -> tuple[Path, Path]:
+    """``(out, plot)`` checked against ``inputs`` and the model's files (and against each other)."""
+    from lgpjax.errors import ConfigError
+    from lgpjax.fileio import check_output_path
+    from predict.identity import IDENTITY_FILE, MODEL_FILES
+
+    workdir = config.resolved_workdir()
+    inputs = [*inputs, *(workdir / name for name in (*MODEL_FILES, IDENTITY_FILE, "train_report.json",
+                                                       "eval_report.json"))]
+    out = check_output_path(args.out, inputs=inputs, flag="--out")
+    plot = args.plot if args.plot is not None else args.out.with_suffix(".png")
+    check_output_path(plot, inputs=inputs, flag="--plot")
+    if out.resolve() == plot.resolve() or (out.exists() and plot.exists() and out.samefile(plot)):
+        raise ConfigError(f"--plot {plot}: is the --out file too; give --out a .json name or another --plot")
+    return out, plot
+
+
 def _rollout(args) -> int:
     from lgpjax.data.cache import resolve_data_dir
-    from lgpjax.data.loader import load_dataset
+    from lgpjax.data.loader import dataset_files, load_dataset
     from lgpjax.data.scene_from_data import scene_from_recording
     from lgpjax.data.segments import find_segments
     from lgpjax.errors import ConfigError
+    from lgpjax.fileio import MAX_SEED, atomic_write_json, check_seed
     from predict.errors import PredictError
     from predict.plot import plot_prediction
     from predict.rollout import ModelBundle, predict_forecast
 
     if args.runs < 1:
         raise ConfigError(f"--runs must be >= 1, got {args.runs}")
+    check_seed(args.seed)
+    if args.seed + args.runs - 1 > MAX_SEED:
+        raise ConfigError(f"--seed {args.seed} with --runs {args.runs} passes the largest seed 2^63-1")
     config = _config(args)
-    enable_compilation_cache()
+    _rollout_outputs(args, config, [args.config])  # before the default dataset may be generated
     directory = resolve_data_dir(config.data_dir)
+    out, plot = _rollout_outputs(args, config, [args.config, *dataset_files(directory)])
+    enable_compilation_cache()
+    bundle = ModelBundle.load(config)
     dataset = load_dataset(directory)
     if args.recording not in dataset:
         raise PredictError(f"{directory}: no recording {args.recording!r} (recordings: {', '.join(dataset)})")
@@ -153,7 +184,6 @@ def _rollout(args) -> int:
         raise PredictError(f"{directory}: recording {args.recording} has {len(segments)} selected segments, "
                            f"--segment {args.segment} is out of range")
     segment = segments[args.segment]
-    bundle = ModelBundle.load(config)
     scene = scene_from_recording(recording, segment.start)
     runs = []
     details = []
@@ -165,9 +195,7 @@ def _rollout(args) -> int:
               f"{segment.duration_s:.1f} s); plan {len(detail.actions)} actions "
               f"{'solves' if detail.solved else 'does not solve'} the task; carries "
               + ", ".join(f"{c.obj} {c.start}-{c.end}" for c in forecast.carries))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"segment": segment.to_json(), "runs": runs}, indent=1) + "\n", encoding="utf-8")
-    plot = args.plot if args.plot is not None else args.out.with_suffix(".png")
+    atomic_write_json(out, {"segment": segment.to_json(), "runs": runs})
     plot_prediction(recording, segment, scene, details, plot)
-    print(f"forecasts: {args.out}; plot: {plot}")
+    print(f"forecasts: {out}; plot: {plot}")
     return 0

@@ -2,17 +2,37 @@
 
 Every number the paper does not give (network size, window lengths, learning rates, the IRL
 horizon and features, the data split) is a choice of this project; each field says what it
-is. YAML files are read with :func:`lgpjax.config.load_config` (strict keys and types).
+is. YAML files are read with :func:`lgpjax.config.load_config` (strict keys and types). Every
+section checks its values when built (from YAML, or by ``dataclasses.replace`` with a command-line
+override): every number finite (``.inf`` / ``.nan`` are refused), positive where zero makes no
+sense, seeds in ``0 .. 2^63-1``; a bad value is a :class:`~lgpjax.errors.ConfigError` naming it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from lgpjax.errors import ConfigError
+
+
+def _finite(where: str, section: object) -> None:
+    """Every float (or tuple of floats) field of the dataclass ``section`` is finite."""
+    for f in dataclasses.fields(section):
+        value = getattr(section, f.name)
+        for x in value if isinstance(value, tuple) else (value,):
+            if isinstance(x, float) and not math.isfinite(x):
+                raise ConfigError(f"{where}.{f.name} must be a finite number, got {value!r}")
+
+
+def _seed(where: str, seed: int) -> None:
+    from lgpjax.fileio import MAX_SEED
+
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"{where}.seed must be an integer in 0..2^63-1, got {seed!r}")
 
 
 def _positive(where: str, **values: float) -> None:
@@ -58,6 +78,7 @@ class WindowConfig:
     test_participants: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        _finite("windows", self)
         _positive("windows", rate_hz=self.rate_hz, observed_steps=self.observed_steps,
                   predicted_steps=self.predicted_steps, train_chunks=self.train_chunks,
                   stride_frames=self.stride_frames,
@@ -89,6 +110,7 @@ class ModelConfig:
     output_init_scale: float = 0.01
 
     def __post_init__(self) -> None:
+        _finite("model", self)
         _positive("model", hidden=self.hidden, output_init_scale=self.output_init_scale)
 
 
@@ -109,6 +131,7 @@ class LossConfig:
     goal: float = 1.0
 
     def __post_init__(self) -> None:
+        _finite("loss", self)
         for name in ("base_position", "rotation", "goal"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"loss.{name} must be >= 0, got {getattr(self, name)}")
@@ -137,6 +160,8 @@ class TrainConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        _finite("train", self)
+        _seed("train", self.seed)
         _positive("train", steps=self.steps, batch_size=self.batch_size, learning_rate=self.learning_rate,
                   grad_clip=self.grad_clip, checkpoint_every=self.checkpoint_every)
         if self.warmup_steps < 0:
@@ -169,6 +194,8 @@ class PolicyConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        _finite("policy", self)
+        _seed("policy", self.seed)
         _positive("policy", steps=self.steps, learning_rate=self.learning_rate,
                   rollouts_per_demo=self.rollouts_per_demo)
         if self.horizon_slack < 0 or self.l2 < 0:
@@ -205,6 +232,7 @@ class RolloutConfig:
     policy_horizon_slack: int = 8
 
     def __post_init__(self) -> None:
+        _finite("rollout", self)
         if self.policy_horizon_slack < 0:
             raise ConfigError(f"rollout.policy_horizon_slack must be >= 0, got {self.policy_horizon_slack}")
         lo, hi = self.walk_speed_range

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from lgpjax.data.mjx_fk import make_human_fk
+from lgpjax.data.mjx_fk import import_mjx, make_human_fk
 from lgpjax.data.records import BodyParams
 from predict.errors import PredictError
 
@@ -54,7 +54,7 @@ class GoalFK:
     @staticmethod
     def create(template_offsets: dict[str, float] | None = None) -> GoalFK:
         """Compile the template model (any body; default: a 1.75 m body of ``make_body``)."""
-        from mujoco import mjx
+        mjx = import_mjx()
 
         if template_offsets is None:
             from lgpjax.data.human_model import make_body
@@ -80,7 +80,7 @@ class GoalFK:
 
     def positions(self, poses: jax.Array, body: jax.Array, body_pos: jax.Array) -> jax.Array:
         """World positions ``[B, len(KINDS), 3]`` of the goal bodies for ``poses [B, 66]`` of table rows ``body [B]``."""
-        from mujoco import mjx
+        mjx = import_mjx()
 
         model = self.model
         data0 = mjx.make_data(model)

@@ -6,30 +6,39 @@ policy, fits the final policy on all demonstrations (``policy.json``), and train
 (``<name>.ckpt``), writing ``train_report.json``. :func:`evaluate_all` cuts the test windows (held-out
 participants) and compares goal-conditioned, unconditioned and zero-velocity predictions
 (``eval_report.json``, :func:`predict.evaluate.format_report`).
+
+Before any work both check their output files with :func:`lgpjax.fileio.check_output_path`
+against every input (the files given in ``inputs``, e.g. the config, and the dataset's files);
+:func:`train_all` records what it trains on (``predict.identity``) and refuses to mix two models
+in one working directory.
 """
 
 from __future__ import annotations
 
-import json
+import os
 import platform
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from pathlib import Path
 
 import numpy as np
 
 from lgpjax.data.cache import resolve_data_dir
-from lgpjax.data.loader import load_dataset
+from lgpjax.data.loader import dataset_files, load_dataset
+from lgpjax.fileio import atomic_write_json, check_output_path, make_output_dir
 from lgpjax.data.segments import find_segments
 from predict.config import PredictConfig
 from predict.data import WindowCollector
 from predict.errors import PredictError
 from predict.evaluate import evaluate_windows
 from predict.fk import GoalFK
+from predict.identity import IDENTITY_FILE, check_model_file, check_training_identity, read_identity, training_identity
 from predict.policy import (
     Demonstration,
     evaluate_rollouts,
     fit_policy,
     leave_one_participant_out,
+    read_policy_file,
     recording_demonstrations,
     segment_demonstration,
 )
@@ -37,21 +46,48 @@ from predict.train import NETWORKS, MotionTrainer, load_network, write_json
 
 
 def _hardware() -> dict:
-    import os
-
     import jax
 
     return {"machine": platform.machine(), "cpus": os.cpu_count(), "jax_backend": jax.default_backend(),
             "devices": [str(d) for d in jax.devices()]}
 
 
+def check_outputs(outputs: Iterable[Path], inputs: Iterable[str | os.PathLike[str] | None],
+                  flag: str = "--workdir") -> None:
+    """:func:`lgpjax.fileio.check_output_path` of every file of ``outputs`` against ``inputs``."""
+    inputs = list(inputs)
+    for path in outputs:
+        check_output_path(path, inputs=inputs, flag=flag)
+
+
 def train_all(config: PredictConfig, *, restart: bool = False, progress: bool = True,
-              log: Callable[[str], None] = print, networks: tuple[str, ...] | None = None) -> dict:
-    """Train the policy and the networks of ``config``; returns (and writes) the training report."""
+              log: Callable[[str], None] = print, networks: tuple[str, ...] | None = None,
+              inputs: Iterable[str | os.PathLike[str] | None] = ()) -> dict:
+    """Train the policy and the networks of ``config``; returns (and writes) the training report.
+
+    Args:
+      inputs: files the caller read (the config file), besides the dataset: no output may replace one.
+
+    Raises:
+      PredictError: unknown ``networks``; ``config.resolved_workdir()`` holds a model of other data or
+        settings (:func:`predict.identity.check_training_identity`); a network diverged.
+      lgpjax.fileio.OutputPathError: an output file would replace an input or cannot be written.
+    """
     t_start = time.perf_counter()
     workdir = config.resolved_workdir()
-    workdir.mkdir(parents=True, exist_ok=True)
+    wanted = [s for s in NETWORKS if networks is None or s.name in networks]
+    if networks is not None and len(wanted) != len(set(networks)):
+        raise PredictError(f"unknown networks in {list(networks)}; known: {', '.join(s.name for s in NETWORKS)}")
+    inputs = list(inputs)
+    outputs = [workdir / name for name in (IDENTITY_FILE, "policy.json", "train_report.json")]
+    outputs += [workdir / f"{spec.name}.ckpt" for spec in wanted]
+    check_outputs(outputs, inputs)  # before the default dataset may be generated
     directory = resolve_data_dir(config.data_dir, progress=progress)
+    check_outputs(outputs, [*inputs, *dataset_files(directory)])
+    identity = training_identity(config, directory)
+    check_training_identity(workdir, identity, restart=restart, all_networks=len(wanted) == len(NETWORKS))
+    make_output_dir(workdir)
+    atomic_write_json(workdir / IDENTITY_FILE, identity)
     dataset = load_dataset(directory, keep=False)
     fk = GoalFK.create()
     collector = WindowCollector(tuple(dataset), config.windows, fk, seed=config.train.seed, splits=("train",))
@@ -85,7 +121,8 @@ def train_all(config: PredictConfig, *, restart: bool = False, progress: bool = 
         transfer = {"segments": len(selected), **counts, "horizon_slack": config.rollout.policy_horizon_slack,
                     "solved_share": counts["solved"] / counts["runs"], "exact_share": counts["exact"] / counts["runs"]}
     write_json(workdir / "policy.json", {"policy": policy.to_json(), "cross_validation": cv,
-                                         "selected_segments": transfer, "config": config.to_json()["policy"]})
+                                         "selected_segments": transfer, "config": config.to_json()["policy"],
+                                         "identity": identity["id"]})
     t_policy = time.perf_counter() - t0
     log(f"policy ({config.policy.task}, leave one participant out, {cv['runs']} rollouts): solves "
         f"{100 * cv['solved_share']:.1f} %, imitates exactly {100 * cv['exact_share']:.1f} % "
@@ -96,13 +133,11 @@ def train_all(config: PredictConfig, *, restart: bool = False, progress: bool = 
             f"imitates exactly {100 * transfer['exact_share']:.1f} %")
 
     trainer = MotionTrainer(config, fk, windows.body_pos)
-    wanted = [s for s in NETWORKS if networks is None or s.name in networks]
-    if networks is not None and len(wanted) != len(set(networks)):
-        raise PredictError(f"unknown networks in {list(networks)}; known: {', '.join(s.name for s in NETWORKS)}")
     results = {}
     for spec in wanted:
         t_net = time.perf_counter()
-        net = trainer.fit(spec, windows.train[spec.kind], workdir, restart=restart, progress=progress, log=log)
+        net = trainer.fit(spec, windows.train[spec.kind], workdir, restart=restart, progress=progress, log=log,
+                          identity=identity["id"])
         results[spec.name] = {"steps": net.step, "seconds": round(time.perf_counter() - t_net, 2),
                               "first": net.history[0] if net.history else None,
                               "last": net.history[-1] if net.history else None}
@@ -112,6 +147,7 @@ def train_all(config: PredictConfig, *, restart: bool = False, progress: bool = 
             f"{results[spec.name]['seconds']:.1f} s")
     report = {
         "data_dir": str(directory), "workdir": str(workdir), "config": config.to_json(),
+        "identity": identity["id"], "data_fingerprint": identity["data"]["fingerprint"],
         "windows": {k: len(w) for k, w in windows.train.items()}, "demonstrations": len(demos),
         "policy_cross_validation": cv, "policy_selected_segments": transfer, "networks": results,
         "seconds": {"data": round(t_data, 2), "policy": round(t_policy, 2),
@@ -122,11 +158,25 @@ def train_all(config: PredictConfig, *, restart: bool = False, progress: bool = 
     return report
 
 
-def evaluate_all(config: PredictConfig, *, progress: bool = True, log: Callable[[str], None] = print) -> dict:
-    """Errors of every trained network and the zero-velocity baseline on the held-out participants."""
+def evaluate_all(config: PredictConfig, *, progress: bool = True, log: Callable[[str], None] = print,
+                 inputs: Iterable[str | os.PathLike[str] | None] = ()) -> dict:
+    """Errors of every trained network and the zero-velocity baseline on the held-out participants.
+
+    Args:
+      inputs: files the caller read (the config file), besides the dataset and the model.
+    """
     workdir = config.resolved_workdir()
+    out = workdir / "eval_report.json"
+    inputs = list(inputs)
+    check_outputs([out], inputs)
     trained = {spec.name: load_network(config, spec, workdir) for spec in NETWORKS}
+    policy_path = workdir / "policy.json"
+    policy_doc = None
+    if policy_path.exists():
+        _, policy_doc = read_policy_file(policy_path)
+        check_model_file(policy_path, policy_doc.get("identity"), read_identity(workdir))
     directory = resolve_data_dir(config.data_dir, progress=progress)
+    check_outputs([out], [*inputs, *dataset_files(directory)])
     dataset = load_dataset(directory, keep=False)
     fk = GoalFK.create()
     collector = WindowCollector(tuple(dataset), config.windows, fk, seed=config.train.seed + 1, splits=("test",))
@@ -137,11 +187,8 @@ def evaluate_all(config: PredictConfig, *, progress: bool = True, log: Callable[
     report = evaluate_windows(trainer, trained, windows.test, config)
     report["data_dir"] = str(directory)
     report["test_recordings"] = list(collector.test_recs)
-    policy_path = workdir / "policy.json"
-    if policy_path.is_file():
-        doc = json.loads(policy_path.read_text(encoding="utf-8"))
-        report["policy_cross_validation"] = doc.get("cross_validation")
-        report["policy_selected_segments"] = doc.get("selected_segments")
-    write_json(workdir / "eval_report.json", report)
+    if policy_doc is not None:
+        report["policy_cross_validation"] = policy_doc.get("cross_validation")
+        report["policy_selected_segments"] = policy_doc.get("selected_segments")
+    write_json(out, report)
     return report
-

@@ -45,7 +45,10 @@ def plot_prediction(recording: Recording, segment: TaskSegment, scene: Scene, pr
     frame_room(ax, scene, legend_size=7)
     ax.set_title(f"{recording.name} frames {segment.start}-{segment.end} ({segment.task}): pelvis paths\n"
                  "grasp o, release []")
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png")
-    return out
+    import io
+
+    from lgpjax.fileio import atomic_write_bytes
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    return atomic_write_bytes(Path(out), buffer.getvalue())

@@ -16,8 +16,10 @@ demonstration's. :func:`leave_one_participant_out` reports both shares over held
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -195,10 +197,64 @@ class TaskPolicy:
                 "horizon_slack": int(self.horizon_slack)}
 
     @staticmethod
-    def from_json(doc: dict) -> TaskPolicy:
-        if list(doc.get("features", [])) != list(FEATURES):
+    def from_json(doc: object) -> TaskPolicy:
+        """The policy of ``to_json``'s mapping; every field checked.
+
+        Raises:
+          PredictError: ``doc`` is not a mapping, its ``features`` differ from :data:`FEATURES`, its
+            ``theta`` is not a list of ``len(FEATURES)`` finite numbers or its ``horizon_slack`` is not
+            an integer >= 0 (the message names the field).
+        """
+        if not isinstance(doc, dict):
+            raise PredictError(f"'policy' is a {type(doc).__name__}, expected a mapping")
+        if doc.get("features") != list(FEATURES):
             raise PredictError(f"policy features {doc.get('features')} differ from this version's {list(FEATURES)}")
-        return TaskPolicy(np.asarray(doc["theta"], float), int(doc["horizon_slack"]))
+        theta = doc.get("theta")
+        if (not isinstance(theta, list) or len(theta) != len(FEATURES)
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in theta)
+                or not np.all(np.isfinite(np.asarray(theta, float)))):
+            raise PredictError(f"'policy.theta' must be a list of {len(FEATURES)} finite numbers, got {theta!r:.200}")
+        slack = doc.get("horizon_slack")
+        if isinstance(slack, bool) or not isinstance(slack, int) or slack < 0:
+            raise PredictError(f"'policy.horizon_slack' must be an integer >= 0, got {slack!r:.100}")
+        return TaskPolicy(np.asarray(theta, float), slack)
+
+
+def read_policy_file(path: str | Path) -> tuple[TaskPolicy, dict]:
+    """``(policy, document)`` of a ``policy.json`` written by ``lgpjax predict train``.
+
+    The document is a mapping whose ``policy`` entry is :meth:`TaskPolicy.to_json`'s mapping; the
+    optional ``cross_validation`` and ``selected_segments`` entries are mappings or null. Every
+    command that reads the file uses this reader, so a damaged file gives the same message everywhere.
+
+    Raises:
+      PredictError: ``<path>: unreadable policy file (...)``, naming what is wrong.
+    """
+    path = Path(path)
+
+    def bad(why: str) -> PredictError:
+        return PredictError(f"{path}: unreadable policy file ({why}); rerun `lgpjax predict train`")
+
+    if not path.is_file():
+        raise PredictError(f"{path}: no trained policy (run `lgpjax predict train`)")
+    try:
+        doc = json.loads(path.read_bytes().decode("utf-8"))
+    except OSError as error:
+        raise bad(error.strerror or str(error)) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise bad(f"not JSON: {error}") from None
+    if not isinstance(doc, dict):
+        raise bad(f"the file holds a {type(doc).__name__}, expected a mapping")
+    if "policy" not in doc:
+        raise bad("no 'policy' entry")
+    for key in ("cross_validation", "selected_segments"):
+        if doc.get(key) is not None and not isinstance(doc[key], dict):
+            raise bad(f"'{key}' is a {type(doc[key]).__name__}, expected a mapping or null")
+    try:
+        policy = TaskPolicy.from_json(doc["policy"])
+    except PredictError as error:
+        raise bad(str(error)) from None
+    return policy, doc
 
 
 @dataclass(frozen=True)

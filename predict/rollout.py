@@ -29,7 +29,6 @@ For a task segment of a recording it
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,7 +64,7 @@ from predict.goals import (
     walked_distance,
     walking_path,
 )
-from predict.policy import TaskPolicy
+from predict.policy import TaskPolicy, read_policy_file
 from predict.poses import canonicalise, frame_of, pelvis_positions, uncanonicalise
 from predict.train import (
     NETWORK_BY_NAME,
@@ -167,14 +166,10 @@ class ModelBundle:
     def load(config: PredictConfig, workdir: Path | None = None) -> ModelBundle:
         """From ``workdir`` (default ``config.resolved_workdir()``): ``policy.json`` and the goal networks."""
         workdir = Path(workdir) if workdir is not None else config.resolved_workdir()
-        path = workdir / "policy.json"
-        if not path.is_file():
-            raise PredictError(f"{path}: no trained policy (run `lgpjax predict train`)")
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-            policy = TaskPolicy.from_json(doc["policy"])
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
-            raise PredictError(f"{path}: unreadable policy file ({error})") from None
+        from predict.identity import check_model_file, read_identity
+
+        policy, doc = read_policy_file(workdir / "policy.json")
+        check_model_file(workdir / "policy.json", doc.get("identity"), read_identity(workdir))
         hand = load_network(config, NETWORK_BY_NAME["hand_goal"], workdir)
         pelvis = load_network(config, NETWORK_BY_NAME["pelvis_goal"], workdir)
         return ModelBundle(config, policy, MotionPredictor(config, hand, pelvis))

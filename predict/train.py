@@ -16,7 +16,6 @@ settings is resumed (or returned as is when it has all its steps).
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from predict.checkpoint import load_checkpoint, save_checkpoint
+from predict.checkpoint import load_checkpoint, read_header, save_checkpoint
 from predict.config import PredictConfig
 from predict.data import NormStats, Windows
 from predict.errors import PredictError
@@ -226,10 +225,17 @@ class MotionTrainer:
 
     # ------------------------------------------------------------ loop
     def fit(self, spec: NetworkSpec, windows: Windows, workdir: Path, *, restart: bool = False,
-            progress: bool = True, log: Callable[[str], None] = print, stop_at: int | None = None) -> TrainedNetwork:
+            progress: bool = True, log: Callable[[str], None] = print, stop_at: int | None = None,
+            identity: str | None = None) -> TrainedNetwork:
         """Train ``spec`` on ``windows`` (resuming ``workdir/<name>.ckpt`` unless ``restart``).
 
         ``stop_at`` ends this run after that many steps (with a checkpoint), e.g. to continue later.
+        ``identity`` (``predict.identity``) is stored in the checkpoint's meta; an existing checkpoint of
+        another identity belongs to a model this directory no longer holds and is trained anew, not resumed.
+        The losses and parameters are checked finite before every checkpoint (:func:`_check_finite`).
+
+        Raises:
+          PredictError: a step gave a non-finite loss or parameters (the last good checkpoint stays).
         """
         t = self.config.train
         last = t.steps if stop_at is None else min(int(stop_at), t.steps)
@@ -237,6 +243,9 @@ class MotionTrainer:
         params, opt_state = self.init_state(spec)
         stats = NormStats.from_windows(windows).as_dict()
         start, history = 0, []
+        if path.exists() and not restart and identity is not None and _stored_identity(path) != identity:
+            log(f"{spec.name}: {path} belongs to an earlier model of this directory; training anew")
+            restart = True
         if path.exists() and not restart:
             ckpt = load_checkpoint(path, params_template=params, opt_state_template=opt_state,
                                    expect_meta=network_meta(spec, self.config))
@@ -259,12 +268,19 @@ class MotionTrainer:
             bar = tqdm(total=t.steps, initial=start, desc=f"train {spec.name}", unit="step", leave=True)
         t0 = time.perf_counter()
         running = []
+        unchecked = []  # (step, device loss) since the last finiteness check
+        saved = start if path.exists() and not restart else None
         try:
             for step in range(start, last):
                 params, opt_state, total, parts = self._train_step(
                     params, opt_state, data, n_valid, s, goal_body, goal_on, jnp.asarray(step, jnp.int32), key, weights)
                 running.append((total, parts))
+                unchecked.append((step + 1, total))
                 done = step + 1
+                save = done % t.checkpoint_every == 0 or done == last
+                if done % 50 == 0 or save:
+                    _check_finite(spec, path, unchecked, params if save else None, saved)
+                    unchecked = []
                 if done % 50 == 0 or done == last:
                     host = [(float(a), {k: float(v) for k, v in b.items()}) for a, b in running]
                     running = []
@@ -275,9 +291,10 @@ class MotionTrainer:
                         bar.set_postfix(loss=f"{record['loss']:.4g}", goal=f"{record['goal']:.3g}")
                 if bar is not None:
                     bar.update(1)
-                if done % t.checkpoint_every == 0 or done == last:
-                    meta = {**network_meta(spec, self.config), "history": history}
+                if save:
+                    meta = {**network_meta(spec, self.config), "history": history, "identity": identity}
                     save_checkpoint(path, params=params, opt_state=opt_state, step=done, stats=stats, meta=meta)
+                    saved = done
         finally:
             if bar is not None:
                 bar.close()
@@ -285,19 +302,56 @@ class MotionTrainer:
         return TrainedNetwork(spec, params, stats, max(last, start), history, seconds)
 
 
+def _stored_identity(path: Path) -> object:
+    """The ``identity`` recorded in the checkpoint's header (None when it has none)."""
+    header, _ = read_header(path)
+    meta = header.get("meta")
+    return meta.get("identity") if isinstance(meta, dict) else None
+
+
+def _check_finite(spec: NetworkSpec, path: Path, losses: list[tuple[int, jax.Array]], params,
+                  saved: int | None) -> None:
+    """Stop training when a loss of ``losses`` (``(step, loss)``) or a leaf of ``params`` is not finite.
+
+    Called before every checkpoint (and every 50 steps), so the file on disk stays the last one whose
+    losses and parameters were all finite.
+
+    Raises:
+      PredictError: naming the network, the first bad step and the checkpoint kept.
+    """
+    values = np.asarray(jax.device_get([loss for _, loss in losses]), np.float64)
+    bad = np.flatnonzero(~np.isfinite(values))
+    what = None
+    if bad.size:
+        what = f"step {losses[bad[0]][0]} gave the loss {values[bad[0]]}"
+    elif params is not None and not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(params)):
+        what = f"step {losses[-1][0]} gave non-finite parameters"
+    if what is None:
+        return
+    kept = (f"the last good checkpoint {path} (step {saved}) is kept" if saved is not None
+            else f"no checkpoint of this run was written to {path}")
+    raise PredictError(f"{spec.name}: training diverged: {what}; stopped, {kept} (lower train.learning_rate, "
+                       "train.grad_clip or the loss weights)")
+
+
 def load_network(config: PredictConfig, spec: NetworkSpec, workdir: Path | None = None) -> TrainedNetwork:
-    """A trained network from ``workdir/<name>.ckpt`` (no optimiser state), checked against ``config``."""
+    """A trained network from ``workdir/<name>.ckpt`` (no optimiser state), checked against ``config``
+    and, when the directory records its training identity, against that (``predict.identity``)."""
+    from predict.identity import check_model_file, read_identity
+
     workdir = Path(workdir) if workdir is not None else config.resolved_workdir()
     model = make_model(config)
     params = model.init(jax.random.key(0), jnp.zeros((1, 1 + config.windows.observed_steps, 66)),
                         jnp.zeros((1, 3)), jnp.ones((1,)),
                         stats_arrays({"pose_mean": np.zeros(66), "pose_std": np.ones(66), "vel_std": np.ones(66)}))
-    ckpt = load_checkpoint(workdir / f"{spec.name}.ckpt", params_template=params,
-                           expect_meta=network_meta(spec, config))
+    path = workdir / f"{spec.name}.ckpt"
+    ckpt = load_checkpoint(path, params_template=params, expect_meta=network_meta(spec, config))
+    check_model_file(path, ckpt.meta.get("identity"), read_identity(workdir))
     return TrainedNetwork(spec, ckpt.params, ckpt.stats, ckpt.step, list(ckpt.meta.get("history", [])))
 
 
 def write_json(path: Path, doc: dict) -> None:
-    """Write ``doc`` as indented JSON (creating the directory)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    """Write ``doc`` as indented JSON with :func:`lgpjax.fileio.atomic_write_json` (creating the directory)."""
+    from lgpjax.fileio import atomic_write_json
+
+    atomic_write_json(path, doc)

@@ -211,6 +211,33 @@ def dataset_files(directory: str | Path) -> list[Path]:
     return [d / fmt.SCENE_FILE, d / fmt.MANIFEST_FILE, *files]
 
 
+def dataset_fingerprint(directory: str | Path) -> str:
+    """SHA-256 (hex) identifying the contents of a MoGaze directory.
+
+    The hash runs over the existing files of :func:`dataset_files` in name order: for each, its
+    name, its size and the SHA-256 of its bytes. Two directories holding the same files give the
+    same fingerprint wherever they are; any changed, added or removed recording changes it.
+
+    Raises:
+      DataError: a file cannot be read (the message names it).
+    """
+    import hashlib
+
+    total = hashlib.sha256()
+    for path in dataset_files(directory):
+        if not path.is_file():
+            continue
+        digest = hashlib.sha256()
+        try:
+            with open(path, "rb") as handle:
+                for chunk in iter(lambda: handle.read(1 << 20), b""):
+                    digest.update(chunk)
+        except OSError as error:
+            raise DataError(f"{path}: cannot read ({error.strerror or error})") from None
+        total.update(f"{path.name}\0{path.stat().st_size}\0{digest.hexdigest()}\n".encode())
+    return total.hexdigest()
+
+
 def _recording_sort_key(name: str) -> tuple[int, int]:
     m = _RECORDING_NAME.match(name)
     return (int(m.group(1)), int(m.group(2))) if m else (1 << 30, 0)

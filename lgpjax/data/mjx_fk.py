@@ -10,6 +10,9 @@ Precision: the result has the precision JAX runs at. Call inside
 ~1e-12 m); in float32 the error is ~1e-6 m per metre of chain.
 The model is a traced argument, so people with different bodies share one
 compilation per batch size.
+
+Every use of ``mujoco.mjx`` in the project goes through :func:`import_mjx`, which keeps what
+the import prints off stdout (commands whose stdout is JSON stay parseable).
 """
 
 from __future__ import annotations
@@ -24,6 +27,30 @@ from lgpjax.data.mjcf import human_mjcf
 from lgpjax.data.records import BodyParams
 
 TRACKED_BODIES: tuple[str, ...] = ("pelvis", "head", "lWrist", "rWrist")
+
+
+def import_mjx():
+    """The ``mujoco.mjx`` module, imported with what it prints to stdout captured.
+
+    MuJoCo 4.1's ``mujoco.mjx`` prints ``Failed to import warp: ...`` (its optional Warp backend)
+    to stdout when imported; that would corrupt the JSON a command prints. The captured text goes
+    to the ``lgpjax`` logger at debug level.
+    """
+    import sys
+
+    module = sys.modules.get("mujoco.mjx")
+    if module is not None:
+        return module
+    import contextlib
+    import io
+    import logging
+
+    captured = io.StringIO()
+    with contextlib.redirect_stdout(captured):
+        from mujoco import mjx
+    if captured.getvalue().strip():
+        logging.getLogger("lgpjax").debug("import of mujoco.mjx printed: %s", captured.getvalue().strip())
+    return mjx
 
 
 @dataclass(frozen=True)
@@ -68,8 +95,8 @@ def make_human_fk(body: BodyParams, bodies: tuple[str, ...] = TRACKED_BODIES) ->
 def _kinematics_positions(mx, qpos, body_ids):
     """``[N, nq] -> [N, len(body_ids), 3]`` world body positions (vmapped ``mjx.kinematics``)."""
     import jax
-    from mujoco import mjx
 
+    mjx = import_mjx()
     data0 = mjx.make_data(mx)
 
     def one(q):
@@ -89,7 +116,8 @@ def human_positions(fk: HumanFK, human_rows: np.ndarray) -> dict[str, np.ndarray
     """
     import jax
     import jax.numpy as jnp
-    from mujoco import mjx
+
+    mjx = import_mjx()
 
     rows = np.asarray(human_rows)
     if rows.ndim != 2 or rows.shape[1] != len(HUMAN_COLUMNS):
