@@ -169,12 +169,12 @@ def evaluate_all(config: PredictConfig, *, progress: bool = True, log: Callable[
     out = workdir / "eval_report.json"
     inputs = list(inputs)
     check_outputs([out], inputs)
-    trained = {spec.name: load_network(config, spec, workdir) for spec in NETWORKS}
     policy_path = workdir / "policy.json"
     policy_doc = None
     if policy_path.exists():
         _, policy_doc = read_policy_file(policy_path)
         check_model_file(policy_path, policy_doc.get("identity"), read_identity(workdir))
+    trained = {spec.name: load_network(config, spec, workdir) for spec in NETWORKS}
     directory = resolve_data_dir(config.data_dir, progress=progress)
     check_outputs([out], [*inputs, *dataset_files(directory)])
     dataset = load_dataset(directory, keep=False)
@@ -187,6 +187,8 @@ def evaluate_all(config: PredictConfig, *, progress: bool = True, log: Callable[
     report = evaluate_windows(trainer, trained, windows.test, config)
     report["data_dir"] = str(directory)
     report["test_recordings"] = list(collector.test_recs)
+    identity = read_identity(workdir)
+    report["identity"] = identity["id"] if identity is not None else None
     if policy_doc is not None:
         report["policy_cross_validation"] = policy_doc.get("cross_validation")
         report["policy_selected_segments"] = policy_doc.get("selected_segments")
