@@ -142,16 +142,16 @@ def _check_tree(path: Path, what: str, stored, template) -> None:
     missing = sorted(set(want) - set(have))
     extra = sorted(set(have) - set(want))
     if missing or extra:
-        raise CheckpointError(
-            f"{path}: {what} do not match the model: missing {missing[:3]}{' ...' if len(missing) > 3 else ''}, "
-            f"unexpected {extra[:3]}{' ...' if len(extra) > 3 else ''}")
+        raise _corrupt(
+            path, f"{what} do not match the model: missing {missing[:3]}{' ...' if len(missing) > 3 else ''}, "
+                  f"unexpected {extra[:3]}{' ...' if len(extra) > 3 else ''}")
     for key in sorted(want):
         array = _array_leaf(have[key])
         if array is None:
             raise _corrupt(path, f"{what} '{key}' is a {type(have[key]).__name__}, expected an array")
         if array.shape != want[key].shape:
-            raise CheckpointError(f"{path}: {what} '{key}' has shape {list(array.shape)}, the model expects "
-                                  f"{list(want[key].shape)}")
+            raise _corrupt(path, f"{what} '{key}' has shape {list(array.shape)}, the model expects "
+                                 f"{list(want[key].shape)}")
         if array.dtype != want[key].dtype:
             raise _corrupt(path, f"{what} '{key}' has dtype {array.dtype}, the model expects {want[key].dtype}")
         if array.dtype.kind in "fc" and not np.all(np.isfinite(array)):

@@ -92,13 +92,13 @@ def check_training_identity(workdir: Path, identity: dict, *, restart: bool, all
       PredictError: naming the directory, what differs (data fingerprint and directory, each
         changed setting) and how to proceed.
     """
+    if restart and all_networks:
+        return
     old = read_identity(workdir)
     present = [name for name in MODEL_FILES if (workdir / name).exists()]
     if old is not None and old["id"] == identity["id"]:
         return
     if old is None and not present:
-        return
-    if restart and all_networks:
         return
     if old is None:
         what = f"holds a model ({', '.join(present)}) without a record of its training data and settings"

@@ -214,12 +214,10 @@ def test_damaged_checkpoint_is_refused_on_load_by_rollout_and_eval(model, tmp_pa
     work = _copy_model(model, tmp_path / "work")
     _rewrite_checkpoint(work / "hand_goal.ckpt", **change)
     before = _digest(work)
-    line = _refused(capsys, *_rollout(model, tmp_path / "f.json", "--workdir", str(work)),
-                    match=(str(work / "hand_goal.ckpt"), message))
-    if name != "wrong-shape":
-        assert "corrupt checkpoint: " in line
+    where = f"{work / 'hand_goal.ckpt'}: corrupt checkpoint: "
+    _refused(capsys, *_rollout(model, tmp_path / "f.json", "--workdir", str(work)), match=(where, message))
     _refused(capsys, "predict", "eval", "--config", str(model), "--workdir", str(work), "--no-progress",
-             match=(str(work / "hand_goal.ckpt"), message))
+             match=(where, message))
     assert _digest(work) == before and not (tmp_path / "f.json").exists()
 
 
