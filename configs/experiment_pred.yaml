@@ -1,27 +1,30 @@
-# Experiment B of the paper: Dynamic LGP driven by the long-term human prediction. The planner is told
-# the predictor's rollout (pelvis path per 10 Hz step and its human-carry timeline); the executed world
-# follows the segment's recorded human, and a collision with it fails a run.
+# Experiment B of the paper: Dynamic LGP driven by the long-term human prediction, in the paper's world:
+# the predicted human (the whole rollout, not cut) IS the world. It moves the objects it carries and the
+# executor checks clearance against it; the planner is told the same prediction.
 #   lgpjax eval --config configs/experiment_pred.yaml --out DIR [--resume] [--limit N]
+# configs/experiment_pred_recorded.yaml is the robustness test (the world follows the recorded human).
 # Read by lgpjax.eval.config.ExperimentConfig (strict keys and types); every key left out takes the
 # default of configs/experiment_gt.yaml (data, planner, executor, report settings).
 
-name: experiment_b_prediction
+name: experiment_b_prediction_world
 
-# --- the actual human: the segment's recorded human, degraded as in Experiment A (kept up to the end of
-# its 3rd carry, removed after it, so the robot must do the rest). A value >= 7 keeps the whole recording.
+# --- the recorded human: here only the yardstick of the prediction error (world: prediction)
 human:
   carries_kept: 3
   radius: 0.2
 
-# --- the predicted human the planner sees instead of the actual one
+# --- the predicted human
 prediction:
   enabled: true
+  world: prediction        # prediction: the predicted human is the world (the paper); recorded: the recorded human is
   model_config: null       # predictor YAML (predict.config.PredictConfig); null: the default model (configs/predict/default.yaml)
-  train_if_missing: true   # no checkpoint yet: `lgpjax predict train` runs first (~8.5 min on 2 CPU cores)
+  train_if_missing: true   # no checkpoint yet: `lgpjax predict train` runs first (~6-9 min on 2 CPU cores)
   seeds: [0, 1, 2, 3, 4]   # 5 stochastic prediction runs per segment (plan, objects, walking speeds)
-  segments: spread         # spread: 8 segments evenly over the 63 selected (round(i (n-1) / 7), i = 0..7); held_out: the predictor's test participant's first 8; all: all 63
+  # train / test split: the predictor's windows.test_participants (default: the dataset's last participant,
+  # p7 in the default data: recordings p7_1, p7_2, p7_3). Its networks and its task policy never saw them.
+  segments: held_out       # held_out: 8 of the test participants' segments, spread over them; spread: 8 over all 63; all
   count: 8
-  carries_kept: 3          # the prediction is cut after its 3rd predicted carry (null: the whole predicted task)
+  carries_kept: null       # the whole predicted task (the paper does not cut the prediction)
 
 # --- the planning modes: the reference's two
 modes:

@@ -62,6 +62,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ro.add_argument("--runs", type=int, default=1, help="stochastic runs with seeds seed .. seed + runs - 1")
     ro.add_argument("--plot", type=Path, default=None, help="PNG of the pelvis paths (default: OUT with .png)")
     ro.set_defaults(func=_rollout)
+    bl = sub.add_parser("baselines", help="the long-term predictor against baselines on the held-out participants",
+                        description="Constant velocity, straight walks to the nearest remaining object, the "
+                                    "unconditioned pelvis network and the goal-conditioned hierarchy, predicting from "
+                                    "moments every --every seconds of the held-out participants' task segments: pelvis "
+                                    "error, objects right and order accuracy at 1 s, 3 s, 10 s and the whole task "
+                                    "(predict.baselines).")
+    _common(bl)
+    bl.add_argument("--out", type=Path, required=True,
+                    help="output directory: predict_baselines.json, predict_baselines.md, predict_baselines.png")
+    bl.add_argument("--every", type=float, default=5.0, help="seconds between prediction moments (default 5)")
+    bl.add_argument("--seeds", type=int, default=2, help="seeds of the hierarchy per moment (default 2)")
+    bl.add_argument("--max-segments", type=int, default=None, help="at most this many held-out segments")
+    bl.set_defaults(func=_baselines)
     parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
 
 
@@ -170,4 +183,43 @@ def _rollout(args) -> int:
     plot = args.plot if args.plot is not None else args.out.with_suffix(".png")
     plot_prediction(recording, segment, scene, details, plot)
     print(f"forecasts: {args.out}; plot: {plot}")
+    return 0
+
+
+def _baselines(args) -> int:
+    import shlex
+    import sys
+
+    from lgpjax.data.cache import resolve_data_dir
+    from lgpjax.data.loader import load_dataset
+    from lgpjax.errors import ConfigError
+    from lgpjax.fileio import atomic_write_text, check_output_path, make_output_dir
+    from predict.baselines import BaselineSettings, compare, figure, format_table
+    from predict.data import split_participants
+    from predict.rollout import ModelBundle
+
+    if args.seeds < 1 or not args.every > 0 or (args.max_segments is not None and args.max_segments < 1):
+        raise ConfigError("--seeds and --max-segments must be >= 1 and --every > 0")
+    config = _config(args)
+    check_output_path(args.out, kind="dir", flag="--out")
+    enable_compilation_cache()
+    directory = resolve_data_dir(config.data_dir)
+    dataset = load_dataset(directory)
+    _, test = split_participants(tuple(dataset), config.windows)
+    bundle = ModelBundle.load(config)
+    settings = BaselineSettings(every_s=args.every, seeds=tuple(range(args.seeds)), max_segments=args.max_segments)
+    report = compare(bundle, dataset, test, settings, log=lambda s: print(s, file=sys.stderr))
+    report["command"] = "lgpjax predict " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    report["data_dir"] = str(directory)
+    make_output_dir(args.out)
+    atomic_write_text(args.out / "predict_baselines.json", json.dumps(report, indent=1) + "\n")
+    table = format_table(report)
+    atomic_write_text(args.out / "predict_baselines.md",
+                      f"# Long-term prediction against baselines\n\n`{report['command']}`; held-out recordings "
+                      f"{', '.join(report['test_recordings'])}; {report['moments']} prediction moments "
+                      f"(every {args.every:g} s of {len(report['segments'])} segments), {args.seeds} seeds of the "
+                      f"hierarchy each.\n\n{table}\n")
+    figure(report, args.out / "predict_baselines.png")
+    print(table)
+    print(f"report: {args.out / 'predict_baselines.json'}; figure: {args.out / 'predict_baselines.png'}")
     return 0

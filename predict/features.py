@@ -102,6 +102,8 @@ class TaskInstance:
       goal: object -> location at the end.
       position: the human's position at the start (a location or ``elsewhere``).
       recording, start, end: where it comes from (120 Hz frames, end inclusive); "" / -1 if synthetic.
+      held: the task object the human carries at the start ("" for none; its ``initial`` entry is
+        ignored): a prediction made in the middle of a carry starts in a carrying state.
     """
 
     objects: tuple[str, ...]
@@ -111,11 +113,16 @@ class TaskInstance:
     recording: str = ""
     start: int = -1
     end: int = -1
+    held: str = ""
 
     def __post_init__(self) -> None:
+        if self.held and self.held not in self.objects:
+            raise PredictError(f"task {self.recording}:{self.start}: held object {self.held!r} is not a task object")
         for obj in self.objects:
             kind = object_kind(obj)
             for which, where in (("initial", self.initial), ("goal", self.goal)):
+                if which == "initial" and obj == self.held:
+                    continue
                 loc = where.get(obj)
                 if loc not in KIND_LOCATIONS[kind]:
                     raise PredictError(
@@ -131,15 +138,17 @@ class TaskInstance:
         kinds = [object_kind(o) for o in self.objects]
         return tuple(kinds.count(k) for k in KINDS)  # type: ignore[return-value]
 
-    def _counts(self, where: dict[str, str]) -> tuple[tuple[int, ...], ...]:
+    def _counts(self, where: dict[str, str], skip: str = "") -> tuple[tuple[int, ...], ...]:
         out = []
         for kind in KINDS:
-            locs = [where[o] for o in self.objects if object_kind(o) == kind]
+            locs = [where[o] for o in self.objects if object_kind(o) == kind and o != skip]
             out.append(tuple(locs.count(loc) for loc in KIND_LOCATIONS[kind]))
         return tuple(out)
 
     def initial_state(self) -> HumanState:
-        return HumanState(self._counts(self.initial), self.position, "")
+        """The start state: the resting objects' counts, the position and the carried kind (``held``)."""
+        carrying = object_kind(self.held) if self.held else ""
+        return HumanState(self._counts(self.initial, self.held), self.position, carrying)
 
     def goal_counts(self) -> tuple[tuple[int, ...], ...]:
         return self._counts(self.goal)
@@ -351,3 +360,27 @@ def strip_stays(actions: list[str], mdp: TaskMDP, s0: int) -> list[str]:
             out.append(action)
         s = nxt
     return out
+
+
+def task_instance_at(recording: Recording, segment: TaskSegment, scene: Scene, frame: int) -> TaskInstance:
+    """The rest of the task of ``segment`` seen at ``frame`` (a prediction made in the middle of the segment).
+
+    Goals as in :func:`task_instance`. The object the human carries at ``frame`` (a carry of the
+    segment covering it) is ``held``; every other object is where it rests at ``frame`` (an object
+    outside every area circle, e.g. between two frames of a carry, counts at the nearest location).
+    The human's position is its pelvis at ``frame``.
+    """
+    base = task_instance(recording, segment, scene)
+    held = next((c.obj for c in segment.carries if c.start <= frame <= c.end), "")
+    others = tuple(o for o in segment.objects if o != held)
+    where = object_location_timeline(recording, scene, others, np.array([frame])) if others else {}
+    initial = {}
+    for obj in others:
+        loc = str(where[obj][0])
+        if loc not in LOCATIONS:
+            xy = np.asarray(recording.objects[obj][frame, :2], float)
+            loc = min(LOCATIONS, key=lambda name: float(np.linalg.norm(xy - np.asarray(scene.location(name).center))))
+        initial[obj] = loc
+    position = human_position(scene, _pelvis_at(recording, frame))
+    return TaskInstance(base.objects, initial, dict(base.goal), position, recording.name, int(frame),
+                        int(segment.end), held)

@@ -2,7 +2,8 @@
 
 :func:`train_all` reads the dataset once (each recording loaded once, not kept), collecting the
 motion windows and the policy demonstrations; runs the leave-one-participant-out evaluation of the
-policy, fits the final policy on all demonstrations (``policy.json``), and trains the four networks
+policy, fits the final policy on the demonstrations of the training participants (the test
+participants of ``windows.test_participants`` are held out from the policy too, ``policy.json``), and trains the four networks
 (``<name>.ckpt``), writing ``train_report.json``. :func:`evaluate_all` cuts the test windows (held-out
 participants) and compares goal-conditioned, unconditioned and zero-velocity predictions
 (``eval_report.json``, :func:`predict.evaluate.format_report`).
@@ -77,7 +78,9 @@ def train_all(config: PredictConfig, *, restart: bool = False, progress: bool = 
 
     t0 = time.perf_counter()
     cv = leave_one_participant_out(demos, config.policy)
-    policy = fit_policy(demos, config.policy)
+    held_out = {n.split("_")[0] for n in collector.test_recs}
+    train_demos = [d for d in demos if d.participant not in held_out]
+    policy = fit_policy(train_demos, config.policy)
     transfer = None
     if selected:
         rng = np.random.default_rng(config.policy.seed + 1)
@@ -85,6 +88,7 @@ def train_all(config: PredictConfig, *, restart: bool = False, progress: bool = 
         transfer = {"segments": len(selected), **counts, "horizon_slack": config.rollout.policy_horizon_slack,
                     "solved_share": counts["solved"] / counts["runs"], "exact_share": counts["exact"] / counts["runs"]}
     write_json(workdir / "policy.json", {"policy": policy.to_json(), "cross_validation": cv,
+                                         "fitted_on_participants": sorted({d.participant for d in train_demos}),
                                          "selected_segments": transfer, "config": config.to_json()["policy"]})
     t_policy = time.perf_counter() - t0
     log(f"policy ({config.policy.task}, leave one participant out, {cv['runs']} rollouts): solves "

@@ -51,6 +51,7 @@ from predict.features import (
     build_mdp,
     object_kind,
     task_instance,
+    task_instance_at,
 )
 from predict.goals import (
     arc_length_of,
@@ -133,7 +134,11 @@ class LongTermPrediction:
 
 
 class MotionPredictor:
-    """The trained hand-goal and pelvis-goal networks behind one jitted ``apply`` (batch 1)."""
+    """The trained hand-goal and pelvis-goal networks behind one jitted ``apply``.
+
+    :meth:`predict_batch` runs ``B`` calls of one network at once (the batch padded to a power of
+    two, so that few shapes compile); :meth:`predict` is one call.
+    """
 
     def __init__(self, config: PredictConfig, hand: TrainedNetwork, pelvis: TrainedNetwork):
         self.config = config
@@ -143,16 +148,33 @@ class MotionPredictor:
 
     def predict(self, kind: str, history_world: np.ndarray, goal_world: np.ndarray) -> np.ndarray:
         """``n_pred`` world poses after ``history_world [1 + n_obs, 66]`` towards ``goal_world [3]``."""
+        return self.predict_batch(kind, np.asarray(history_world)[None], np.asarray(goal_world)[None])[0]
+
+    def predict_batch(self, kind: str, histories: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """``[B, n_pred, 66]`` world poses after ``histories [B, 1 + n_obs, 66]`` towards ``goals [B, 3]``.
+
+        Each window is canonicalised at its own latest pose (origin ``o``, heading ``phi``), its goal
+        seen from there as ``Rz(-phi) (g - (o, 0))``, and the prediction mapped back to the world.
+        """
         n_obs = self.config.windows.observed_steps
-        origin, phi = frame_of(history_world[n_obs])
-        local = canonicalise(history_world, origin, phi, n_obs)
+        histories = np.asarray(histories, np.float64)
+        goals = np.asarray(goals, np.float64)
+        B = histories.shape[0]
+        origin, phi = frame_of(histories[:, n_obs])
+        local = canonicalise(histories, origin, phi, n_obs)
         c, s = np.cos(phi), np.sin(phi)
-        d = np.asarray(goal_world, float) - np.array([origin[0], origin[1], 0.0])
-        goal = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+        dx, dy = goals[:, 0] - origin[:, 0], goals[:, 1] - origin[:, 1]
+        goal = np.stack([c * dx + s * dy, -s * dx + c * dy, goals[:, 2]], axis=-1)
+        width = 1 << max(B - 1, 0).bit_length()
+        pad = width - B
+        if pad:
+            local = np.concatenate([local, np.repeat(local[-1:], pad, axis=0)])
+            goal = np.concatenate([goal, np.repeat(goal[-1:], pad, axis=0)])
         net = self.networks[kind]
-        out = self._apply(net.params, jnp.asarray(local[None], jnp.float32), jnp.asarray(goal[None], jnp.float32),
-                          jnp.ones((1,), jnp.float32), self.stats[kind])
-        return uncanonicalise(np.asarray(out[0], np.float64), origin, phi, float(history_world[-1, 5]))
+        out = self._apply(net.params, jnp.asarray(local, jnp.float32), jnp.asarray(goal, jnp.float32),
+                          jnp.ones((width,), jnp.float32), self.stats[kind])
+        out = np.asarray(out[:B], np.float64)
+        return np.stack([uncanonicalise(out[b], origin[b], phi[b], float(histories[b, -1, 5])) for b in range(B)])
 
 
 @dataclass
@@ -205,37 +227,71 @@ def observed_history(recording: Recording, frame: int, n_obs: int, frame_step: i
     return np.asarray(recording.human[frames], np.float64)
 
 
-class _Rollout:
-    """Mutable state of one long-term prediction (poses so far, objects, events)."""
+@dataclass(frozen=True)
+class ObservedHuman:
+    """What a prediction starts from: the human's recent motion and the objects now.
 
-    def __init__(self, bundle: ModelBundle, recording: Recording, segment: TaskSegment, scene: Scene,
-                 rng: np.random.Generator):
+    Attributes:
+      history: ``[1 + n_obs, 66]`` world poses at the network's rate, the last one = now.
+      objects: every movable object's ``(x, y, z)`` now.
+      fixed_offsets: the participant's body offsets (pelvis position, goal heights).
+      held: the object the human carries now, or None.
+    """
+
+    history: np.ndarray
+    objects: dict[str, np.ndarray]
+    fixed_offsets: dict[str, float]
+    held: str | None = None
+
+
+def observe_recording(recording: Recording, frame: int, config: PredictConfig,
+                      segment: TaskSegment | None = None) -> ObservedHuman:
+    """The recorded human at ``frame``: its last ``1 + n_obs`` poses, the objects, and (with ``segment``) the
+    segment's object it carries at ``frame``."""
+    w = config.windows
+    history = observed_history(recording, frame, w.observed_steps, w.frame_step)
+    objects = {o: np.asarray(recording.objects[o][frame, :3], float) for o in fmt.MOVABLE_OBJECTS}
+    held = None
+    if segment is not None:
+        held = next((c.obj for c in segment.carries if c.start <= frame <= c.end), None)
+    return ObservedHuman(history, objects, dict(recording.fixed_offsets), held)
+
+
+class _Rollout:
+    """Mutable state of one long-term prediction (poses so far, objects, events).
+
+    Its network calls are generator steps (:meth:`call` yields ``(kind, window, goal)`` and receives
+    the predicted poses), so that :func:`predict_many` can batch the calls of many rollouts.
+    """
+
+    def __init__(self, bundle: ModelBundle, observed: ObservedHuman, scene: Scene, rng: np.random.Generator):
         cfg = bundle.config
-        self.bundle, self.recording, self.scene, self.rng = bundle, recording, scene, rng
+        self.bundle, self.scene, self.rng = bundle, scene, rng
+        self.offsets = observed.fixed_offsets
         self.rc = cfg.rollout
         self.n_obs = cfg.windows.observed_steps
-        self.history = observed_history(recording, segment.start, self.n_obs, cfg.windows.frame_step)
+        self.history = np.asarray(observed.history, np.float64)
         self.poses = [self.history[-1]]  # step 0 = now
-        self.objects = {o: np.asarray(recording.objects[o][segment.start, :3], float) for o in fmt.MOVABLE_OBJECTS}
+        self.objects = {o: np.asarray(p, float).copy() for o, p in observed.objects.items()}
         self.events: list[PlannedEvent] = []
         self.carries: list[CarryInterval] = []
-        self.held: tuple[str, int] | None = None
-        # pelvis goal height: the recorded standing pelvis height before the segment (base z + pelvis offset)
-        self.pelvis_height = float(np.median(self.history[:, 2]) + recording.fixed_offsets.get("pelvisTransZ", 0.0))
+        self.held: tuple[str, int] | None = (observed.held, 0) if observed.held else None
+        # pelvis goal height: the standing pelvis height of the observed poses (base z + pelvis offset)
+        self.pelvis_height = float(np.median(self.history[:, 2]) + self.offsets.get("pelvisTransZ", 0.0))
 
     @property
     def step(self) -> int:
         return len(self.poses) - 1
 
     def pelvis(self) -> np.ndarray:
-        return pelvis_positions(np.asarray(self.poses[-1:]), self.recording.fixed_offsets)[0]
+        return pelvis_positions(np.asarray(self.poses[-1:]), self.offsets)[0]
 
     def _window(self) -> np.ndarray:
         rows = list(self.history[:-1]) + self.poses
         return np.asarray(rows[-(self.n_obs + 1):])
 
-    def call(self, kind: str, goal: np.ndarray) -> np.ndarray:
-        new = self.bundle.predictor.predict(kind, self._window(), goal)
+    def call(self, kind: str, goal: np.ndarray):
+        new = yield (kind, self._window(), np.asarray(goal, float))
         self.poses.extend(list(new))
         return new
 
@@ -243,7 +299,7 @@ class _Rollout:
         held = {self.held[0]} if self.held else set()
         return np.array([p for o, p in self.objects.items() if o not in held]).reshape(-1, 3)
 
-    def walk(self, location: str, target_xyz: np.ndarray) -> None:
+    def walk(self, location: str, target_xyz: np.ndarray):
         """Pelvis-network calls along the path to the stance for ``target_xyz`` at ``location``."""
         loc = self.scene.location(location)
         here = self.pelvis()
@@ -259,15 +315,15 @@ class _Rollout:
             progress = arc_length_of(path, self.pelvis())
             t = walk_time_at(progress, length, speed, self.rc.ramp_s)
             sub = point_at(path, walked_distance(t + chunk, length, speed, self.rc.ramp_s))
-            self.call("pelvis", np.array([sub[0], sub[1], self.pelvis_height]))
+            yield from self.call("pelvis", np.array([sub[0], sub[1], self.pelvis_height]))
             if np.linalg.norm(self.pelvis() - goal_xy) <= self.rc.arrive_tolerance:
                 break
         self.events.append(PlannedEvent(f"go_{location}", location, "", first, self.step,
                                         (float(goal_xy[0]), float(goal_xy[1]), self.pelvis_height)))
 
-    def manipulate(self, action: str, location: str, obj: str, target_xyz: np.ndarray) -> None:
+    def manipulate(self, action: str, location: str, obj: str, target_xyz: np.ndarray):
         first = self.step + 1
-        self.call("hand", target_xyz)
+        yield from self.call("hand", target_xyz)
         self.events.append(PlannedEvent(action, location, obj, first, self.step,
                                         tuple(float(v) for v in target_xyz)))
         if action == "place":
@@ -280,12 +336,11 @@ class _Rollout:
 
 
 def _plan_targets(state: _Rollout, actions: tuple[str, ...], task_objects: tuple[str, ...],
-                  where: dict[str, str]) -> list[tuple[str, str, str, np.ndarray | None]]:
+                  where: dict[str, str], held: str | None = None) -> list[tuple[str, str, str, np.ndarray | None]]:
     """Per action ``(action, location, object, hand target)``; ``go`` actions get the target of the next
-    manipulation at their location (None when nothing follows)."""
+    manipulation at their location (None when nothing follows); ``held``: the object carried at the start."""
     position = None
     out = []
-    held = None
     for action in actions:
         if action in GO_ACTIONS:
             position = GO_ACTIONS[action]
@@ -295,7 +350,7 @@ def _plan_targets(state: _Rollout, actions: tuple[str, ...], task_objects: tuple
             position = state.scene.location_at(state.pelvis()) or ""
         if action in PICK_ACTIONS:
             kind = PICK_ACTIONS[action]
-            options = sorted(o for o in task_objects if object_kind(o) == kind and where[o] == position)
+            options = sorted(o for o in task_objects if object_kind(o) == kind and where.get(o) == position)
             if not options:
                 raise PredictError(f"plan picks a {kind} at {position}, where no task object of that kind is")
             obj = options[int(state.rng.integers(len(options)))]
@@ -307,6 +362,88 @@ def _plan_targets(state: _Rollout, actions: tuple[str, ...], task_objects: tuple
             where[held] = position
             held = None
     return out
+
+
+def _rollout(bundle: ModelBundle, observed: ObservedHuman, instance, scene: Scene, seed: int, meta: tuple):
+    """Generator of one long-term prediction (module docstring): yields network requests, returns
+    ``(forecast, details)``."""
+    rng = np.random.default_rng(seed)
+    mdp = build_mdp(instance)
+    plan = bundle.policy.rollout(mdp, rng, horizon=instance.horizon(bundle.config.rollout.policy_horizon_slack))
+    state = _Rollout(bundle, observed, scene, rng)
+    where = {o: loc for o, loc in instance.initial.items() if o != instance.held}
+    steps = _plan_targets(state, plan.actions, instance.objects, where, instance.held or None)
+    rc = bundle.config.rollout
+    for i, (action, location, obj, _) in enumerate(steps):
+        if action in GO_ACTIONS:
+            nxt = steps[i + 1] if i + 1 < len(steps) else None
+            if nxt is not None and nxt[0] not in GO_ACTIONS:
+                target = _hand_target(state, nxt[0], location, nxt[2], rc)
+                nxt[3] = target
+            else:
+                c = np.asarray(scene.location(location).center)
+                target = np.array([c[0], c[1], 0.0])
+            yield from state.walk(location, target)
+        else:
+            target = steps[i][3] if steps[i][3] is not None else _hand_target(state, action, location, obj, rc)
+            yield from state.manipulate(action, location, obj, target)
+    if state.held is not None:  # a plan that ends holding an object: carried to the end of the forecast
+        state.carries.append(CarryInterval(state.held[0], state.held[1], state.step))
+    poses = np.asarray(state.poses)
+    positions = pelvis_positions(poses, observed.fixed_offsets)
+    human_at = {loc.name: np.linalg.norm(positions - np.asarray(loc.center), axis=1) <= loc.area_radius
+                for loc in scene.locations}
+    dt = 1.0 / bundle.config.windows.rate_hz
+    forecast = HumanForecast(positions, scene.human_radius, tuple(state.carries), dt)
+    name, start, end = meta
+    details = LongTermPrediction(name, int(start), int(end), int(seed), poses, positions,
+                                 plan.actions, plan.solved, tuple(state.events), forecast.carries, human_at)
+    return forecast, details
+
+
+@dataclass(frozen=True)
+class PredictionJob:
+    """One long-term prediction to make: the observed human, the task from there, the scene and the seed.
+
+    ``instance`` is a :class:`predict.features.TaskInstance` (its ``held`` = ``observed.held``);
+    ``recording``, ``start``, ``end`` label the result.
+    """
+
+    observed: ObservedHuman
+    instance: object
+    scene: Scene
+    seed: int
+    recording: str = ""
+    start: int = -1
+    end: int = -1
+
+
+def predict_many(bundle: ModelBundle, jobs: list[PredictionJob]) -> list[tuple[HumanForecast, LongTermPrediction]]:
+    """Every job's ``(forecast, details)``; the network calls of all jobs are batched (per network, one
+    batched call for every job waiting on that network). Equal to running the jobs one at a time."""
+    gens = [_rollout(bundle, j.observed, j.instance, j.scene, j.seed, (j.recording, j.start, j.end)) for j in jobs]
+    results: list = [None] * len(jobs)
+    waiting: dict[int, tuple] = {}
+    for i, gen in enumerate(gens):
+        try:
+            waiting[i] = next(gen)
+        except StopIteration as stop:
+            results[i] = stop.value
+    predictor = bundle.predictor
+    while waiting:
+        for kind in ("hand", "pelvis"):
+            ids = [i for i, req in waiting.items() if req[0] == kind]
+            if not ids:
+                continue
+            out = predictor.predict_batch(kind, np.stack([waiting[i][1] for i in ids]),
+                                          np.stack([waiting[i][2] for i in ids]))
+            for i, poses in zip(ids, out):
+                try:
+                    waiting[i] = gens[i].send(poses)
+                except StopIteration as stop:
+                    results[i] = stop.value
+                    del waiting[i]
+    return results
 
 
 def predict_forecast(bundle: ModelBundle, recording: Recording, segment: TaskSegment, seed: int = 0, *,
@@ -326,37 +463,25 @@ def predict_forecast(bundle: ModelBundle, recording: Recording, segment: TaskSeg
       absent after the last predicted step) and the :class:`LongTermPrediction`.
     """
     scene = scene_from_recording(recording, segment.start) if scene is None else scene
-    rng = np.random.default_rng(seed)
-    instance = task_instance(recording, segment, scene)
-    mdp = build_mdp(instance)
-    plan = bundle.policy.rollout(mdp, rng, horizon=instance.horizon(bundle.config.rollout.policy_horizon_slack))
-    state = _Rollout(bundle, recording, segment, scene, rng)
-    steps = _plan_targets(state, plan.actions, instance.objects, dict(instance.initial))
-    rc = bundle.config.rollout
-    for i, (action, location, obj, _) in enumerate(steps):
-        if action in GO_ACTIONS:
-            nxt = steps[i + 1] if i + 1 < len(steps) else None
-            if nxt is not None and nxt[0] not in GO_ACTIONS:
-                target = _hand_target(state, nxt[0], location, nxt[2], rc)
-                nxt[3] = target
-            else:
-                c = np.asarray(scene.location(location).center)
-                target = np.array([c[0], c[1], 0.0])
-            state.walk(location, target)
-        else:
-            target = steps[i][3] if steps[i][3] is not None else _hand_target(state, action, location, obj, rc)
-            state.manipulate(action, location, obj, target)
-    if state.held is not None:  # a plan that ends holding an object: carried to the end of the forecast
-        state.carries.append(CarryInterval(state.held[0], state.held[1], state.step))
-    poses = np.asarray(state.poses)
-    positions = pelvis_positions(poses, recording.fixed_offsets)
-    human_at = {loc.name: np.linalg.norm(positions - np.asarray(loc.center), axis=1) <= loc.area_radius
-                for loc in scene.locations}
-    dt = 1.0 / bundle.config.windows.rate_hz
-    forecast = HumanForecast(positions, scene.human_radius, tuple(state.carries), dt)
-    details = LongTermPrediction(recording.name, int(segment.start), int(segment.end), int(seed), poses, positions,
-                                 plan.actions, plan.solved, tuple(state.events), forecast.carries, human_at)
-    return forecast, details
+    return predict_many(bundle, [start_job(bundle, recording, segment, seed, scene)])[0]
+
+
+def start_job(bundle: ModelBundle, recording: Recording, segment: TaskSegment, seed: int, scene: Scene
+              ) -> PredictionJob:
+    """The prediction of the whole task ``segment`` from its start (:func:`predict_forecast`'s job)."""
+    return PredictionJob(observe_recording(recording, segment.start, bundle.config),
+                         task_instance(recording, segment, scene), scene, seed, recording.name, int(segment.start),
+                         int(segment.end))
+
+
+def segment_job(bundle: ModelBundle, recording: Recording, segment: TaskSegment, frame: int, seed: int,
+                scene: Scene) -> PredictionJob:
+    """The prediction of the rest of ``segment`` from the recorded human at ``frame`` (its poses, the object
+    it carries, where the objects are): :func:`predict.features.task_instance_at`."""
+    observed = observe_recording(recording, frame, bundle.config, segment)
+    instance = task_instance_at(recording, segment, scene, frame)
+    observed = ObservedHuman(observed.history, observed.objects, observed.fixed_offsets, instance.held or None)
+    return PredictionJob(observed, instance, scene, seed, recording.name, int(frame), int(segment.end))
 
 
 def _hand_target(state: _Rollout, action: str, location: str, obj: str, rc) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Experiment B: the planner plans on a predicted human, the executor checks the recorded one.
+"""Experiment B: the planner plans on a predicted human; the world is the recorded human or the prediction.
 
 A tiny predictor (untrained GRUs of 8 units and a hand-set task reward, written to disk in the
 format the loader reads) on two short generated segments, two prediction seeds each.
@@ -6,6 +6,7 @@ format the loader reads) on two short generated segments, two prediction seeds e
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -78,14 +79,16 @@ def tiny_model_config(data_dir, tmp_path_factory) -> Path:
     return path
 
 
-def _config(model_config: Path, data_dir: Path, **report) -> ExperimentConfig:
+def _config(model_config: Path, data_dir: Path, world: str = "recorded", carries_kept: int | None = 3,
+            repredict_every: int | None = None, **report) -> ExperimentConfig:
     # the 4-carry segments of the two recordings (3), 2 of them spread: two short segments; the actual and the
     # predicted human keep 3 carries each, so the robot does what the prediction leaves (one object or more)
     return ExperimentConfig(
         name="tiny_b", data_dir=str(data_dir), min_carries=4, max_carries=4,
         human=GroundTruthHuman(carries_kept=3),
-        prediction=PredictionConfig(enabled=True, model_config=str(model_config), train_if_missing=False,
-                                    seeds=(0, 1), segments="spread", count=2, carries_kept=3),
+        prediction=PredictionConfig(enabled=True, world=world, model_config=str(model_config), train_if_missing=False,
+                                    seeds=(0, 1), segments="spread", count=2, carries_kept=carries_kept,
+                                    repredict_every=repredict_every),
         planner=PlannerConfig(timeout_steps=450, nlp=NLPSettings(retry_starts=1)),
         report=ReportConfig(**({"figures": False, "animation": False} | report)),
     )
@@ -225,11 +228,115 @@ def test_prediction_cut_and_configs():
     shipped = load_experiment_config(configs_dir() / "experiment_pred.yaml")
     assert shipped.prediction.enabled and shipped.prediction.seeds == (0, 1, 2, 3, 4)
     assert shipped.prediction.count == 8 and [m.name for m in shipped.modes] == ["single", "dynamic"]
-    moving = load_experiment_config(configs_dir() / "experiment_pred_moving.yaml")
-    assert [m.human_obstacles.kind for m in moving.modes] == ["placements", "current", "moving"]
+    assert shipped.prediction.world == "prediction" and shipped.prediction.carries_kept is None
+    assert shipped.prediction.segments == "held_out"
+    recorded = load_experiment_config(configs_dir() / "experiment_pred_recorded.yaml")
+    assert recorded.prediction.world == "recorded"
+    assert [m.human_obstacles.kind for m in recorded.modes] == ["placements", "current", "moving"]
+    assert load_experiment_config(configs_dir() / "experiment_pred_repredict.yaml").prediction.repredict_every == 1
     assert load_experiment_config(configs_dir() / "experiment_pred_all.yaml").prediction.segments == "all"
     assert load_experiment_config(configs_dir() / "experiment_pred_observed.yaml").prediction.observe_current
     from lgpjax.errors import ConfigError
 
     with pytest.raises(ConfigError, match="prediction.seeds"):
         PredictionConfig(seeds=(1, 1))
+    with pytest.raises(ConfigError, match="repredict_every needs prediction.world: recorded"):
+        PredictionConfig(world="prediction", repredict_every=1)
+    with pytest.raises(ConfigError, match="prediction.world"):
+        PredictionConfig(world="dream")
+
+
+def test_world_prediction_makes_the_predicted_human_the_world(tiny_model_config, data_dir, tmp_path):
+    config = _config(tiny_model_config, data_dir, world="prediction", carries_kept=None)
+    config = dataclasses.replace(config, modes=config.modes[1:], reference_mode="dynamic")  # Dynamic LGP only
+    out = tmp_path / "evalBw"
+    summary = runner.run_experiment(config, out, progress=False, log=lambda *_: None)
+    records = _lines(out / "segments.jsonl")
+    assert len(records) == 4 and summary["prediction_split"]["segments"] == "spread"
+    for r in records:
+        assert r["world"] == "prediction"
+        # the executed human is the uncut prediction: same path, its objects are the task objects it carries
+        assert r["human_path"] == r["predicted_human_path"]
+        assert r["prediction"]["n_steps"] == r["prediction"]["full_steps"]
+        carried = [c["obj"] for c in r["prediction"]["carries"] if c["obj"] in r["segment"]["objects"]]
+        assert r["human_objects"] == list(dict.fromkeys(carried))
+        # the objects the predicted human carries end where the prediction put them down
+        for c in r["prediction"]["carries"]:
+            if c["obj"] in r["robot_objects"]:
+                continue
+            track = r["object_paths"][c["obj"]]
+            moved = [p for p in track if p[0] >= c["end"] + 1]
+            assert moved or track[-1][0] <= c["end"] + 1
+    assert "World: the prediction (the paper's Experiment B)" in (out / "report.md").read_text()
+    assert "Ignoring collisions" in (out / "report.md").read_text()
+
+
+def test_object_tracks_follow_the_predicted_carries():
+    from lgpjax.eval.prediction import object_tracks
+
+    positions = np.column_stack([np.linspace(0, 1, 20), np.zeros(20)])
+    forecast = HumanForecast(positions, carries=(CarryInterval("cup_red", 5, 9),))
+    tracks = object_tracks(forecast, {("cup_red", 9): np.array([2.0, 3.0, 0.75])},
+                           {"cup_red": np.array([-1.0, -1.0, 0.9])})
+    t = tracks["cup_red"]
+    assert t.shape == (20, 3)
+    np.testing.assert_allclose(t[:5], np.tile([-1.0, -1.0, 0.9], (5, 1)))  # resting until the grasp
+    np.testing.assert_allclose(t[5:10, :2], positions[5:10])  # with the human while carried
+    np.testing.assert_allclose(t[10:], np.tile([2.0, 3.0, 0.75], (10, 1)))  # where it was put down
+
+
+def test_the_forecaster_reads_the_newest_reprediction():
+    first = HumanForecast(np.zeros((60, 2)))
+    again = HumanForecast(np.ones((30, 2)), carries=(CarryInterval("jug", 0, 4),))
+    task = _walk_task(HumanForecast(np.zeros((60, 2))))
+    humans = PredictedHumans()
+    humans.add(task, PredictedRun(first, 60, (), True, 0.0, repredictions={20: again}))
+    assert humans.forecaster(task, 10).n_steps == 50 and np.all(humans.forecaster(task, 10).positions == 0)
+    seen = humans.forecaster(task, 23)  # made at step 20, seen 3 steps later
+    assert seen.n_steps == 27 and np.all(seen.positions == 1) and seen.carrying(0) == {"jug"}
+    assert seen.carrying(2) == set()
+
+
+def test_batched_predictions_equal_single_ones_and_a_mid_carry_start(tiny_model_config, data_dir):
+    from lgpjax.data.loader import load_dataset
+    from lgpjax.data.scene_from_data import scene_from_recording
+    from lgpjax.data.segments import find_segments
+    from predict.config import load_predict_config
+    from predict.rollout import ModelBundle, predict_many, segment_job
+
+    bundle = ModelBundle.load(load_predict_config(tiny_model_config))
+    dataset = load_dataset(data_dir)
+    recording = dataset["p4_1"]
+    segment = find_segments(recording)[0]
+    scene = scene_from_recording(recording, segment.start)
+    carry = segment.carries[1]
+    mid = (carry.start + carry.end) // 2
+    jobs = [segment_job(bundle, recording, segment, f, seed, scene)
+            for f, seed in ((segment.start, 0), (mid, 1), (mid, 2))]
+    assert jobs[1].instance.held == carry.obj and jobs[1].observed.held == carry.obj
+    batched = predict_many(bundle, jobs)
+    for job, (forecast, _) in zip(jobs, batched):
+        alone, _ = predict_many(bundle, [job])[0]
+        np.testing.assert_allclose(forecast.positions, alone.positions, atol=1e-4)
+        assert forecast.carries == alone.carries
+    held_forecast = batched[1][0]
+    # a prediction made during a carry starts carrying that object; the carried object's carry starts at 0
+    assert held_forecast.carries[0].obj == carry.obj and held_forecast.carries[0].start == 0
+    assert carry.obj not in [c.obj for c in held_forecast.carries[1:]]
+    # objects already at their goal (the first carry is done) are not carried again
+    done = segment.carries[0].obj
+    if done not in [c.obj for c in segment.carries[1:]]:
+        assert done not in [c.obj for c in held_forecast.carries]
+
+
+def test_experiment_b_repredicts_at_the_triggers(tiny_model_config, data_dir, tmp_path):
+    config = _config(tiny_model_config, data_dir, repredict_every=3)
+    config = dataclasses.replace(config, modes=config.modes[1:], reference_mode="dynamic")
+    out = tmp_path / "evalBr"
+    runner.run_experiment(config, out, progress=False, log=lambda *_: None, limit=1)
+    records = _lines(out / "segments.jsonl")
+    assert len(records) == 2
+    for r in records:
+        steps = r["prediction"]["repredictions"]
+        assert steps and all(t % 30 == 0 for t in steps) and max(steps) < r["human_end_step"]
+    assert "re-predicted from the recorded human's observed state" in (out / "report.md").read_text()

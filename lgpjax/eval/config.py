@@ -57,20 +57,32 @@ class PredictionConfig:
     With ``enabled`` every selected segment runs once per seed of ``seeds``: the predictor's
     long-term rollout of the whole task from the segment start (stochastic by seed) is what
     the planner sees (forecast shifted to each planning moment: positions, radius and the
-    ``human-carry`` timeline), while the executor checks clearance against, and moves the
-    objects of, the segment's recorded human degraded by ``human.carries_kept``.
+    ``human-carry`` timeline). What the executor simulates is ``world``.
 
     Attributes:
       enabled: plan against the prediction (False: Experiment A, the degraded ground truth).
+      world: ``prediction`` (the paper's Experiment B): the predicted human, cut after
+        ``carries_kept`` carries (null: uncut), *is* the world: it moves its objects and the
+        executor checks clearance against it; the planner is told the same prediction.
+        ``recorded`` (a robustness test beyond the paper): the world follows the segment's
+        recorded human degraded by ``human.carries_kept``; the planner is told the prediction.
+      repredict_every: ``world: recorded`` only: re-run the hierarchical prediction from the
+        recorded human's observed state (its last second of poses, the object it carries, the
+        objects where they are now) at every ``repredict_every``-th planning moment (trigger) of
+        Dynamic LGP, batched across runs; the planner plans against the newest forecast. A
+        re-prediction at step ``t`` keeps ``carries_kept`` minus the actual human's carries
+        finished before ``t`` (so the human's total stays ``carries_kept``). null: predicted once,
+        at the segment start (the paper).
       model_config: the predictor's settings (YAML, ``predict.config.PredictConfig``); None:
         the built-in default model (``configs/predict/default.yaml``).
       train_if_missing: train the model first when its checkpoints are missing.
       seeds: one run per seed and segment (the paper: 5 stochastic prediction runs).
-      segments: ``spread``: ``count`` segments spread evenly over the ordered selected ones,
-        ``round(i (n - 1) / (count - 1))`` for ``i = 0 .. count - 1`` (the data package's fixed
-        prediction list, ``lgpjax data segments --prediction``); ``held_out``: the first
-        ``count`` selected segments of the predictor's held-out test participants; ``all``:
-        every selected segment.
+      segments: ``held_out``: ``count`` segments of the predictor's held-out test participants
+        (its ``windows.test_participants``: neither its networks nor its task policy saw them),
+        spread evenly over theirs as ``spread`` does; ``spread``: ``count`` segments spread evenly
+        over all ordered selected ones, ``round(i (n - 1) / (count - 1))`` for ``i = 0 .. count - 1``
+        (the data package's fixed prediction list, ``lgpjax data segments --prediction``; most
+        of them of training participants); ``all``: every selected segment.
       count: segments of ``spread`` / ``held_out`` (the paper: 8).
       carries_kept: the predicted human is cut after the end of its ``carries_kept``-th
         predicted carry, as the actual human is after its ``human.carries_kept``-th recorded
@@ -82,13 +94,15 @@ class PredictionConfig:
     """
 
     enabled: bool = False
+    world: Literal["prediction", "recorded"] = "prediction"
     model_config: str | None = None
     train_if_missing: bool = True
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
-    segments: Literal["spread", "held_out", "all"] = "spread"
+    segments: Literal["spread", "held_out", "all"] = "held_out"
     count: int = 8
     carries_kept: int | None = 3
     observe_current: bool = False
+    repredict_every: int | None = None
 
     def __post_init__(self) -> None:
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
@@ -99,6 +113,17 @@ class PredictionConfig:
             raise ConfigError(f"prediction.count must be >= 1, got {self.count}")
         if self.carries_kept is not None and self.carries_kept < 0:
             raise ConfigError(f"prediction.carries_kept must be >= 0 or null, got {self.carries_kept}")
+        if self.world not in ("prediction", "recorded"):
+            raise ConfigError(f"prediction.world must be prediction or recorded, got {self.world!r}")
+        if self.repredict_every is not None:
+            if not isinstance(self.repredict_every, int) or self.repredict_every < 1:
+                raise ConfigError(f"prediction.repredict_every must be an integer >= 1 or null, "
+                                  f"got {self.repredict_every!r}")
+            if self.world != "recorded":
+                raise ConfigError("prediction.repredict_every needs prediction.world: recorded (in world: "
+                                  "prediction the world is the prediction; re-predicting it changes nothing observed)")
+        if self.observe_current and self.world != "recorded":
+            raise ConfigError("prediction.observe_current needs prediction.world: recorded")
 
 
 @dataclass(frozen=True)

@@ -1,31 +1,34 @@
-"""Experiment B's two humans: the predictor's rollout for the planner, the recorded human for the world.
+"""Experiment B's humans: the predictor's rollout for the planner, and the world it runs in.
 
-Every selected segment runs once per prediction seed. Per run:
+Every selected segment runs once per prediction seed. The **predicted human** is
+:func:`predict.rollout.predict_forecast` of the whole task from the segment start (the
+recorded second before it as history, stochastic by the run's seed), cut after the end of
+its ``prediction.carries_kept``-th predicted carry (null: uncut). The planner sees it shifted
+to each planning moment (positions, radius and the ``human-carry`` intervals: objects it
+carries in the look-ahead window count as done). ``prediction.world`` decides the world:
 
-* the **actual human** is the segment's recorded human, degraded as in Experiment A
-  (kept up to the end of its ``human.carries_kept``-th carry, removed after it; the
-  objects of those carries follow their recorded tracks). The executor checks clearance
-  against it and it moves the objects; a collision with it fails the run;
-* the **predicted human** is :func:`predict.rollout.predict_forecast` of the whole task
-  from the segment start (the recorded second before it as history, stochastic by the
-  run's seed), cut after the end of its ``prediction.carries_kept``-th predicted carry.
-  The planner sees only this: at step ``t`` the forecast shifted by ``t`` (positions,
-  radius and the ``human-carry`` intervals: objects it carries in the look-ahead window
-  count as done, ``human-carry`` facts of step 0 enter the deduced state). It is made
-  once, at the segment start; nothing of the actual human's future reaches the planner.
-  With ``prediction.observe_current`` the robot also sees the actual human at each
-  planning moment (its position and carried objects at step 0 of the forecast).
+* ``prediction`` (the paper's Experiment B): the predicted human *is* the world: it moves
+  the objects it carries (each rests where it is until the predicted grasp, follows the
+  predicted pelvis while carried and rests at the predicted placement point after the
+  release) and the executor checks clearance against it; the planner is told the same
+  prediction. The set IoU is that of the predicted human's objects and the task's;
+* ``recorded`` (a robustness test beyond the paper): the world follows the segment's
+  recorded human degraded as in Experiment A (kept up to the end of its
+  ``human.carries_kept``-th carry); nothing of its future reaches the planner. With
+  ``prediction.observe_current`` the robot also sees the recorded human at each planning
+  moment (step 0 of the forecast); with ``prediction.repredict_every = N`` the prediction is
+  made again from the recorded human's observed state (:func:`predict.rollout.segment_job`:
+  its last second of poses, the object it carries, the objects where they are) at every
+  ``N``-th trigger, all runs' re-predictions batched in one :func:`predict.rollout.predict_many`.
 
-The record of a run gets the prediction's fields (:meth:`PredictedHumans.record_fields`);
-its ``iou`` is the set IoU ``|P ∩ O| / |P ∪ O|`` between the objects the predicted human
-carries (``P``) and the task's objects (``O``), the paper's Experiment-B IoU.
+The record of a run gets the prediction's fields (:meth:`PredictedHumans.record_fields`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +40,9 @@ from lgpjax.lgp.task import SegmentTask
 
 PREDICTION_STAGE = "prediction"
 """The stage timer of the predictor's rollouts (beside lockstep's stages)."""
+
+CARRIED_HEIGHT = 1.0
+"""z (m) of an object the predicted human carries (drawing only; the symbolic state reads xy)."""
 
 
 def cut_after_carries(forecast: HumanForecast, carries_kept: int | None) -> HumanForecast:
@@ -63,8 +69,41 @@ def select_segments(segments: list, config: PredictionConfig, test_recordings: S
     if config.segments == "all":
         return list(segments)
     if config.segments == "held_out":
-        return [s for s in segments if s.recording in set(test_recordings)][: config.count]
+        held = [s for s in segments if s.recording in set(test_recordings)]
+        return prediction_segments(held, config.count) if len(held) > config.count else held
     return prediction_segments(segments, config.count)
+
+
+def object_tracks(forecast: HumanForecast, places: dict[tuple[str, int], np.ndarray],
+                  start: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``[n, 3]`` per object the predicted human carries: ``start`` until the grasp, the human's ``(x, y,
+    CARRIED_HEIGHT)`` during the carry, ``places[(obj, release step)]`` after it (carries in order)."""
+    n = forecast.n_steps
+    tracks: dict[str, np.ndarray] = {}
+    for c in forecast.carries:
+        track = tracks.get(c.obj)
+        if track is None:
+            track = np.tile(np.asarray(start[c.obj], float), (max(n, 1), 1))
+        end = min(c.end, n - 1)
+        track[c.start: end + 1, :2] = forecast.positions[c.start: end + 1]
+        track[c.start: end + 1, 2] = CARRIED_HEIGHT
+        rest = places.get((c.obj, c.end), track[end])
+        track[end + 1:] = np.asarray(rest, float)
+        tracks[c.obj] = track
+    return tracks
+
+
+def prediction_world_task(task: SegmentTask, forecast: HumanForecast, places: dict[tuple[str, int], np.ndarray]
+                          ) -> SegmentTask:
+    """``task`` whose true human is ``forecast`` (``world: prediction``): it moves the task objects it carries.
+
+    The task-time denominator stays the recorded segment's duration.
+    """
+    carried = [c for c in forecast.carries if c.obj in task.objects]
+    forecast = dataclasses.replace(forecast, carries=tuple(carried))
+    tracks = object_tracks(forecast, places, task.object_start)
+    human_objects = tuple(dict.fromkeys(c.obj for c in carried))
+    return dataclasses.replace(task, human=forecast, object_tracks=tracks, human_objects=human_objects)
 
 
 @dataclass(frozen=True)
@@ -75,7 +114,10 @@ class PredictedRun:
       forecast: what the planner sees from step 0 (cut after the kept carries).
       full_steps: steps of the whole predicted rollout before the cut.
       actions: the predicted symbolic plan; solved: whether it reaches the task's goal.
-      seconds: wall time of the rollout.
+      seconds: wall time of the rollout (its share of the batch).
+      recorded: the segment's recorded (degraded) human, for the prediction error (None: the task's human).
+      repredictions: step ``t`` -> the forecast re-predicted at ``t`` (step 0 = ``t``), cut.
+      places: ``(object, release step) -> (x, y, z)`` where the prediction puts its objects down.
     """
 
     forecast: HumanForecast
@@ -83,14 +125,18 @@ class PredictedRun:
     actions: tuple[str, ...]
     solved: bool
     seconds: float
+    recorded: HumanForecast | None = None
+    repredictions: dict[int, HumanForecast] = dataclasses.field(default_factory=dict)
+    places: dict[tuple[str, int], np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 class PredictedHumans:
     """The predictions of the runs, by task name: the planner's forecaster and the record fields."""
 
-    def __init__(self, observe_current: bool = False) -> None:
+    def __init__(self, observe_current: bool = False, world: str = "recorded") -> None:
         self.runs: dict[str, PredictedRun] = {}
         self.observe_current = observe_current
+        self.world = world
 
     def add(self, task: SegmentTask, run: PredictedRun) -> None:
         self.runs[task.name] = run
@@ -98,12 +144,19 @@ class PredictedHumans:
     def forecaster(self, task: SegmentTask, step: int) -> HumanForecast:
         """The prediction seen at ``step`` (step 0 = now; the human is absent after its last predicted step).
 
-        With ``observe_current`` and the actual human present at ``step``: step 0 is the actual
-        human's position ``p_step`` and it carries (interval ``0 .. 0``) what the actual human
-        carries at ``step``; steps ``1 ..`` are the prediction's.
+        With re-predictions: the newest one made at or before ``step``, shifted to ``step``. With
+        ``observe_current`` and the actual human present at ``step``: step 0 is the actual human's
+        position and it carries (interval ``0 .. 0``) what the actual human carries at ``step``.
         """
-        forecast = self.runs[task.name].forecast
-        seen = forecast.shifted(min(step, forecast.n_steps))
+        run = self.runs[task.name]
+        made, forecast = 0, run.forecast
+        if run.repredictions:
+            made = max((t for t in run.repredictions if t <= step), default=None)
+            if made is None:
+                made = 0
+            else:
+                forecast = run.repredictions[made]
+        seen = forecast.shifted(min(step - made, forecast.n_steps))
         if not (self.observe_current and task.human.present(step)):
             return seen
         positions = np.array(seen.positions if seen.n_steps else task.human.positions[step][None], float)
@@ -114,29 +167,35 @@ class PredictedHumans:
     def record_fields(self, task: SegmentTask, record: dict) -> dict:
         """The prediction's fields of ``task``'s record, and its Experiment-B set IoU.
 
-        ``prediction_error_m``: mean / final ``||p̂_k - p_k||`` over the steps where both the
-        predicted and the actual human exist.
+        ``iou``: ``|P ∩ O| / |P ∪ O|`` between the objects the predicted human (as the planner was
+        first told, cut as configured) carries (``P``) and the task's objects (``O``).
+        ``prediction_error_m``: mean / final ``||p̂_k - p_k||`` between that prediction and the
+        recorded (degraded) human over the steps where both exist.
         """
         run = self.runs[task.name]
         forecast = run.forecast
+        recorded = run.recorded if run.recorded is not None else task.human
         predicted = list(dict.fromkeys(c.obj for c in forecast.carries))
         objects = set(task.objects)
         union = set(predicted) | objects
-        n = min(forecast.n_steps, task.human.n_steps)
-        gap = np.linalg.norm(forecast.positions[:n] - task.human.positions[:n], axis=1) if n else np.zeros(0)
+        actual_objects = list(dict.fromkeys(c.obj for c in recorded.carries))
+        n = min(forecast.n_steps, recorded.n_steps)
+        gap = np.linalg.norm(forecast.positions[:n] - recorded.positions[:n], axis=1) if n else np.zeros(0)
         return {
             "run_seed": int(task.segment["run_seed"]),
+            "world": self.world,
             "iou": len(set(predicted) & objects) / len(union) if union else 1.0,
-            "iou_actual_human": record.get("iou"),
             "predicted_human_objects": predicted,
             "predicted_human_path": np.round(forecast.positions, 4).tolist(),
+            "recorded_human_path": np.round(recorded.positions, 4).tolist(),
             "prediction": {
                 "seed": int(task.segment["run_seed"]), "actions": list(run.actions), "solved": bool(run.solved),
                 "n_steps": forecast.n_steps, "full_steps": run.full_steps, "seconds": run.seconds,
                 "carries": [{"obj": c.obj, "start": int(c.start), "end": int(c.end)} for c in forecast.carries],
-                "objects_right": sorted(set(predicted) & set(task.human_objects)),
-                "objects_wrong": sorted(set(predicted) - set(task.human_objects)),
-                "objects_missed": sorted(set(task.human_objects) - set(predicted)),
+                "objects_right": sorted(set(predicted) & set(actual_objects)),
+                "objects_wrong": sorted(set(predicted) - set(actual_objects)),
+                "objects_missed": sorted(set(actual_objects) - set(predicted)),
+                "repredictions": sorted(run.repredictions),
             },
             "prediction_error_m": {"mean": float(gap.mean()) if n else None, "final": float(gap[-1]) if n else None,
                                    "steps": int(n)},
@@ -163,17 +222,101 @@ def held_out_recordings(config: ExperimentConfig, names: Sequence[str]) -> list[
     return split_participants(tuple(names), settings.windows)[1]
 
 
-def predict_runs(model, sources: dict[str, tuple], tasks: Sequence[SegmentTask], carries_kept: int | None,
-                 observe_current: bool = False) -> PredictedHumans:
-    """The prediction of every task in ``tasks``; ``sources[task.name] = (recording, segment, seed)``."""
-    from predict.rollout import predict_forecast
+def split_summary(config: ExperimentConfig, tasks: Sequence[SegmentTask]) -> dict:
+    """Which participants the runs' segments come from and which of them the predictor was trained on."""
+    from predict.config import load_predict_config
 
-    out = PredictedHumans(observe_current)
+    path = config.prediction.model_config
+    settings = load_predict_config(Path(path) if path else None)
+    recordings = sorted({t.segment.get("recording", "") for t in tasks} - {""})
+    participants = sorted({r.split("_")[0] for r in recordings})
+    rule = list(settings.windows.test_participants) or ["the dataset's last participant"]
+    return {"recordings": recordings, "participants": participants, "predictor_test_participants": rule,
+            "segments": config.prediction.segments}
+
+
+def _seed_at(seed: int, step: int) -> int:
+    """The seed of a re-prediction at ``step`` of the run with seed ``seed``."""
+    return int(np.random.SeedSequence([int(seed), int(step)]).generate_state(1)[0])
+
+
+def repredict_steps(task: SegmentTask, period: int) -> list[int]:
+    """Steps ``k period`` (``k >= 1``) at which the recorded human is present: the re-prediction moments."""
+    return [t for t in range(period, task.human.n_steps, period)]
+
+
+def predict_runs(model, sources: dict[str, tuple], tasks: Sequence[SegmentTask], config: PredictionConfig,
+                 trigger_period: int = 10) -> PredictedHumans:
+    """The prediction of every task in ``tasks`` (one batched call of the predictor for all), and with
+    ``repredict_every`` every re-prediction (a second batched call); ``sources[task.name] = (recording,
+    segment, seed)``."""
+    from predict.rollout import predict_many, segment_job, start_job
+
+    out = PredictedHumans(config.observe_current, config.world)
+    jobs, owners = [], []
     for task in tasks:
         recording, segment, seed = sources[task.name]
+        jobs.append(start_job(model, recording, segment, seed, task.scene))
+        owners.append((task, 0))
+    start = time.perf_counter()
+    first = predict_many(model, jobs)
+    share = (time.perf_counter() - start) / max(len(jobs), 1)
+    for (task, _), (forecast, details) in zip(owners, first):
+        cut = dataclasses.replace(cut_after_carries(forecast, config.carries_kept), radius=task.human.radius)
+        out.add(task, PredictedRun(cut, int(details.positions.shape[0]), tuple(details.actions),
+                                   bool(details.solved), share, task.human, places=place_points(details)))
+    if config.repredict_every is None:
+        return out
+    jobs, owners = [], []
+    period = trigger_period * config.repredict_every
+    for task in tasks:
+        recording, segment, seed = sources[task.name]
+        for t in repredict_steps(task, period):
+            frame = int(segment.start) + task.frames_per_step * t
+            jobs.append(segment_job(model, recording, segment, frame, _seed_at(seed, t), task.scene))
+            owners.append((task, t))
+    if jobs:
         start = time.perf_counter()
-        forecast, details = predict_forecast(model, recording, segment, seed=seed, scene=task.scene)
-        forecast = dataclasses.replace(cut_after_carries(forecast, carries_kept), radius=task.human.radius)
-        out.add(task, PredictedRun(forecast, int(details.positions.shape[0]), tuple(details.actions),
-                                   bool(details.solved), time.perf_counter() - start))
+        again = predict_many(model, jobs)
+        share = (time.perf_counter() - start) / len(jobs)
+        for (task, t), (forecast, _) in zip(owners, again):
+            done = sum(1 for c in task.human.carries if c.end < t)
+            kept = None if config.carries_kept is None else max(config.carries_kept - done, 0)
+            run = out.runs[task.name]
+            run.repredictions[t] = dataclasses.replace(cut_after_carries(forecast, kept), radius=task.human.radius)
+            out.runs[task.name] = dataclasses.replace(run, seconds=run.seconds + share)
     return out
+
+
+def prepare_runs(config: ExperimentConfig, tasks: list[SegmentTask], pending: list[SegmentTask],
+                 sources: dict[str, tuple] | None, model, log: Callable[[str], None] = print,
+                 ) -> tuple[list[SegmentTask], Callable, Callable[[dict], dict]]:
+    """``(tasks to run, forecaster, record extension)`` of Experiment B for the runs ``pending``.
+
+    ``world: recorded``: the tasks unchanged, the forecaster :meth:`PredictedHumans.forecaster`.
+    ``world: prediction``: each pending task's human replaced by its prediction
+    (:func:`prediction_world_task`); the planner is told that human (the ground-truth forecaster).
+    """
+    from lgpjax.lgp.dynamic import ground_truth_forecaster
+
+    model = model if model is not None else load_model(config, log)
+    humans = predict_runs(model, sources or {}, pending, config.prediction, config.planner.trigger_period)
+    by_name = {t.name: t for t in pending}
+
+    def extend(record: dict) -> dict:
+        return humans.record_fields(by_name[record["task"]], record)
+
+    if config.prediction.world == "recorded":
+        return tasks, humans.forecaster, extend
+    replaced = {}
+    for task in pending:
+        run = humans.runs[task.name]
+        replaced[task.name] = prediction_world_task(task, run.forecast, run.places)
+    return [replaced.get(t.name, t) for t in tasks], ground_truth_forecaster, extend
+
+
+def place_points(details) -> dict[tuple[str, int], np.ndarray]:
+    """``(object, release step) -> (x, y, z)``: the hand goal of every predicted place (its carry ends there)."""
+    carried = {c.end: c.obj for c in details.carries}
+    return {(carried[e.last_step], int(e.last_step)): np.asarray(e.goal, float) for e in details.events
+            if e.action == "place" and e.last_step in carried}

@@ -315,8 +315,17 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
             if predicted else "")
     lines = [f"# {config.name}", "",
              (f"{summary['n_segments']} segments{runs}; device: {summary['device']}; wall time "
-              f"{summary['wall_s']:.1f} s ({how})."), "",
-             head, sep]
+              f"{summary['wall_s']:.1f} s ({how})."), ""]
+    if predicted:
+        lines += [world_label(config), ""]
+        split = summary.get("prediction_split") or {}
+        if split:
+            trained = "held out from" if split["segments"] == "held_out" else "not necessarily held out from"
+            lines += [f"Segments of {', '.join(split['recordings'])} (participants {', '.join(split['participants'])}; "
+                      f"`prediction.segments: {split['segments']}`), {trained} the predictor's training: its networks "
+                      f"and its task policy were fitted without the test participants "
+                      f"({', '.join(split['predictor_test_participants'])}).", ""]
+    lines += [head, sep]
     for label, key, digits, percent in rows:
         cells = []
         for m in modes:
@@ -327,8 +336,10 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     loose = [("success rate", "success_rate", 3, True), ("task time reduction", "task_time_reduction", 3, False),
              ("path ratio", "path_ratio", 3, False), ("replans", "replans", 2, False)]
-    lines += ["", "Counted as the reference implementation does, without the clearance check against the true human "
-              "(a run whose only fault was a collision counts as a success):", "", head, sep]
+    loose_title = ("Ignoring collisions (a run whose only fault was a collision counts as a success):" if predicted
+                   else "Counted as the reference implementation does, without the clearance check against the true "
+                        "human (a run whose only fault was a collision counts as a success):")
+    lines += ["", loose_title, "", head, sep]
     for label, key, digits, percent in loose:
         cells = []
         for m in modes:
@@ -369,10 +380,8 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
               "duration in 120 Hz frames (successful runs); path ratio = path length / the "
               f"{config.reference_mode} path on segments where both succeed; replans = symbolic searches per "
               "successful run, the first included; " + (
-                  "set IoU = |objects the predicted human carries ∩ task objects| / |union| per run; the planner is "
-                  "told the predicted human (cut after its "
-                  f"{config.prediction.carries_kept} predicted carries), the executor checks the recorded human "
-                  f"(cut after its {config.human.carries_kept} recorded carries)." if predicted else
+                  "set IoU = |objects the predicted human carries ∩ task objects| / |union| per run (the prediction "
+                  f"as first made, {_kept(config.prediction.carries_kept)})." if predicted else
                   "IoU (the reference's formula) = mean of min(k, n) / n "
                   f"(k = {config.human.carries_kept} carries kept by the human, n carries of the segment) over every "
                   f"segment of {', '.join(config.tasks)} before the {config.min_carries}-{config.max_carries} carry "
@@ -380,6 +389,27 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
     for name in figures:
         lines += [f"![{name}]({name})", ""]
     return "\n".join(lines)
+
+
+def _kept(carries_kept: int | None) -> str:
+    return "uncut" if carries_kept is None else f"cut after its {carries_kept} predicted carries"
+
+
+def world_label(config: ExperimentConfig) -> str:
+    """One paragraph saying what the executed world of an Experiment-B run is."""
+    p = config.prediction
+    if p.world == "prediction":
+        return ("**World: the prediction (the paper's Experiment B).** The predicted human "
+                f"({_kept(p.carries_kept)}) moves the objects it carries and is what the executor checks "
+                "clearance against; the planner is told the same prediction.")
+    how = ("predicted once, at the segment start" if p.repredict_every is None else
+           f"re-predicted from the recorded human's observed state at every {p.repredict_every}. trigger "
+           f"(every {p.repredict_every * config.planner.trigger_period} steps)")
+    seen = "; the robot also sees the recorded human now at each planning moment" if p.observe_current else ""
+    return ("**World: the recorded human (a robustness test beyond the paper).** The executor follows the "
+            f"segment's recorded human (cut after its {config.human.carries_kept} recorded carries), moves its "
+            f"objects and checks clearance against it; the planner is told the prediction ({_kept(p.carries_kept)}, "
+            f"{how}{seen}).")
 
 
 def write_report(out: Path, records: Sequence[dict], summary: dict, config: ExperimentConfig) -> list[str]:

@@ -17,9 +17,9 @@ error, never overwritten.
 
 With ``prediction.enabled`` (Experiment B, :mod:`lgpjax.eval.prediction`) every selected
 segment runs once per prediction seed (a run is identified by its segment and its seed):
-the planner is told the predictor's rollout, the executor checks the recorded human. The
-predictions of the runs still to do are made before the first mode runs (stage
-``prediction``).
+the planner is told the predictor's rollout; the executor simulates ``prediction.world`` (the
+prediction itself, or the recorded human). The predictions of the runs still to do are made
+before the first mode runs (stage ``prediction``).
 """
 
 from __future__ import annotations
@@ -225,7 +225,7 @@ def run_experiment(
     total = sum(1 for m in config.modes for t in tasks if (_task_key(t), m.name) not in done)
     forecaster, extend = ground_truth_forecaster, None
     if config.prediction.enabled and total:
-        forecaster, extend = _predicted_humans(config, tasks, done, sources, model, timers, log)
+        tasks, forecaster, extend = _predicted_humans(config, tasks, done, sources, model, timers, log)
     bar = _progress(total, progress)
     shared = ShapeBucket()  # one padded NLP shape for every mode and group: the solver compiles once for all
     try:
@@ -257,6 +257,7 @@ def run_experiment(
         "n_segments": len({k[:-1] if "run_seed" in t.segment else k for t in tasks for k in [_task_key(t)]}),
         "n_runs": len(keys),
         "prediction": config.prediction.enabled,
+        "prediction_split": _split(config, tasks),
         "modes": summarize(records, [m.name for m in config.modes], config.reference_mode,
                            reference_carry_counts=counts, carries_kept=config.human.carries_kept),
         "wall_s": totals["wall_s"],
@@ -318,22 +319,25 @@ def _task_key(task: SegmentTask) -> tuple:
 
 def _predicted_humans(config: ExperimentConfig, tasks: list[SegmentTask], done: set, sources: dict[str, tuple] | None,
                       model, timers: Timers, log: Callable[[str], None]):
-    """``(forecaster, record extension)`` of Experiment B: the prediction of every run still to do."""
-    from lgpjax.eval.prediction import PREDICTION_STAGE, load_model, predict_runs
+    """``(tasks, forecaster, record extension)`` of Experiment B: the prediction of every run still to do
+    (:func:`lgpjax.eval.prediction.prepare_runs`; with ``world: prediction`` the tasks' humans become it)."""
+    from lgpjax.eval.prediction import PREDICTION_STAGE, prepare_runs
 
     pending = [t for t in tasks if any((_task_key(t), m.name) not in done for m in config.modes)]
     timers.seconds.setdefault(PREDICTION_STAGE, 0.0)
     with timers.stage(PREDICTION_STAGE):
-        model = model if model is not None else load_model(config, log)
-        humans = predict_runs(model, sources or {}, pending, config.prediction.carries_kept,
-                              config.prediction.observe_current)
-    log(f"predicted the human of {len(pending)} runs in {timers.seconds[PREDICTION_STAGE]:.1f} s")
-    by_name = {t.name: t for t in pending}
+        tasks, forecaster, extend = prepare_runs(config, tasks, pending, sources, model, log)
+    log(f"predicted the human of {len(pending)} runs in {timers.seconds[PREDICTION_STAGE]:.1f} s "
+        f"(world: {config.prediction.world})")
+    return tasks, forecaster, extend
 
-    def extend(record: dict) -> dict:
-        return humans.record_fields(by_name[record["task"]], record)
 
-    return humans.forecaster, extend
+def _split(config: ExperimentConfig, tasks: list[SegmentTask]) -> dict | None:
+    if not config.prediction.enabled:
+        return None
+    from lgpjax.eval.prediction import split_summary
+
+    return split_summary(config, tasks)
 
 
 class _NoBar:

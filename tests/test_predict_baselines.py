@@ -1,0 +1,54 @@
+"""The predictor's baselines and their metrics, against hand-computed values."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lgpjax.data.segments import TaskSegment
+from lgpjax.scene import reference_scene
+from predict.baselines import Moment, Prediction, nearest_object, score
+from predict.features import TaskInstance
+
+
+def _moment(future: np.ndarray, objects) -> Moment:
+    segment = TaskSegment("p7_1", 0, 1000, "set_table_2", tuple(o for o, _ in objects), len(objects))
+    return Moment("p7_1", segment, 0, future, tuple(objects))
+
+
+def test_score_against_hand_computed_values():
+    future = np.column_stack([np.arange(1, 41) * 0.1, np.zeros(40)])  # 4 s of walking at 1 m/s along x
+    moment = _moment(future, [("cup_red", 5), ("plate_blue", 25), ("jug", 38)])
+    # a prediction 0.5 m to the side all the way, objects: the right first one, a wrong second one
+    pred = Prediction(future + [0.0, 0.5], (("cup_red", 4), ("bowl", 20), ("jug", 39)))
+    one = score(pred, moment, 1.0)
+    assert one["pelvis_error_m"] == pytest.approx(0.5)
+    assert one["objects_right"] == 1.0 and one["order_accuracy"] == 1.0  # within 10 steps: cup_red only
+    three = score(pred, moment, 3.0)
+    assert three["objects_right"] == pytest.approx(0.5)  # cup_red right, bowl wrong
+    assert three["order_accuracy"] == pytest.approx(0.5)  # recorded cup_red, plate_blue; predicted cup_red, bowl
+    whole = score(pred, moment, None)
+    assert whole["order_accuracy"] == pytest.approx(2 / 3)
+    assert whole["objects_right"] == pytest.approx(2 / 3)
+    # a shorter prediction stays at its last point
+    short = Prediction(future[:10], (), has_objects=False)
+    err = score(short, moment, 2.0)["pelvis_error_m"]
+    assert err == pytest.approx(np.mean(np.abs(future[:20, 0] - np.minimum(future[:20, 0], 1.0))))
+    assert score(short, moment, 2.0)["objects_right"] is None
+
+
+def test_nearest_object_walks_straight_to_the_nearest_remaining_object_first():
+    scene = reference_scene()
+    shelf = scene.location("big_shelf").center
+    small = scene.location("small_shelf").center
+    instance = TaskInstance(("cup_red", "cup_green"), {"cup_red": "big_shelf", "cup_green": "small_shelf"},
+                            {"cup_red": "table", "cup_green": "table"}, "elsewhere")
+    here = np.asarray(small, float) + [0.6, 0.0]
+    xyz = {"cup_red": np.array([*shelf, 0.9]), "cup_green": np.array([*small, 0.7])}
+    pred = nearest_object(instance, scene, xyz, here, 2000, 1.0, 0.45, 1.0)
+    assert [o for o, _ in pred.objects] == ["cup_green", "cup_red"]
+    steps = np.linalg.norm(np.diff(np.vstack([here, pred.positions]), axis=0), axis=1)
+    assert steps.max() <= 0.1 + 1e-9  # 1 m/s at 10 Hz
+    first = pred.objects[0][1]
+    # reached 0.45 m from the green cup after a straight walk of 0.15 m: 2 steps
+    assert first == 2 and np.linalg.norm(pred.positions[first - 1] - small) == pytest.approx(0.45)
