@@ -16,7 +16,9 @@ can) the sequence of objects it carries with each carry's start step:
 * ``unconditioned``: the pelvis network without a goal (``pelvis_nogoal``, its goal input
   held at zero) chained one second at a time from the observed poses; no objects;
 * ``goal_conditioned``: the hierarchy (:func:`predict.rollout.segment_job`: the task policy's
-  plan from the observed symbolic state, goal heuristics, the goal networks).
+  plan from the observed symbolic state, goal heuristics, the goal networks);
+  ``goal_conditioned_one_plan``: the same with ``rollout.plan_samples = 1`` (the first plan
+  the policy draws, not the least walking of several).
 
 Metrics at a horizon of ``h`` seconds (``H = min(10 h, K)`` steps; ``None`` = the whole rest
 of the task, ``H = K``), per moment and method, then averaged over moments (and seeds):
@@ -32,6 +34,7 @@ of the task, ``H = K``), per moment and method, then averaged over moments (and 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -45,7 +48,8 @@ from lgpjax.data.timelines import pelvis_xy
 from lgpjax.scene import Scene
 from predict.errors import PredictError
 
-METHODS: tuple[str, ...] = ("constant_velocity", "nearest_object", "unconditioned", "goal_conditioned")
+METHODS: tuple[str, ...] = ("constant_velocity", "nearest_object", "unconditioned", "goal_conditioned_one_plan",
+                            "goal_conditioned")
 HORIZONS_S: tuple[float | None, ...] = (1.0, 3.0, 10.0, None)
 FRAMES_PER_STEP = 12
 
@@ -264,17 +268,21 @@ def compare(bundle, dataset: Mapping[str, Recording], test_recordings: Sequence[
     t_uncond = time.perf_counter() - t1
     # the goal-conditioned hierarchy: every moment and seed in one batched predict_many
     t2 = time.perf_counter()
-    jobs, owners = [], []
-    for i, (moment, scene, recording) in enumerate(items):
-        for seed in settings.seeds:
-            jobs.append(segment_job(bundle, recording, moment.segment, moment.frame, seed, scene))
-            owners.append(i)
-    results = predict_many(bundle, jobs)
-    grouped: list[list[Prediction]] = [[] for _ in items]
-    for i, (forecast, _) in zip(owners, results):
-        objects = tuple((c.obj, int(c.start)) for c in forecast.carries)
-        grouped[i].append(Prediction(forecast.positions[1:], objects))
-    preds["goal_conditioned"] = grouped
+    one_plan = dataclasses.replace(bundle, config=dataclasses.replace(
+        config, rollout=dataclasses.replace(config.rollout, plan_samples=1)))
+    for method, model_bundle in (("goal_conditioned_one_plan", one_plan), ("goal_conditioned", bundle)):
+        jobs, owners = [], []
+        for i, (moment, scene, recording) in enumerate(items):
+            for seed in settings.seeds:
+                jobs.append(segment_job(model_bundle, recording, moment.segment, moment.frame, seed, scene))
+                owners.append(i)
+        results = predict_many(model_bundle, jobs)
+        grouped: list[list[Prediction]] = [[] for _ in items]
+        for i, (forecast, _) in zip(owners, results):
+            objects = tuple((c.obj, int(c.start)) for c in forecast.carries)
+            positions = forecast.positions[1:] if forecast.n_steps > 1 else forecast.positions[:1]
+            grouped[i].append(Prediction(positions, objects))
+        preds[method] = grouped
     t_goal = time.perf_counter() - t2
     table: dict = {}
     for method in METHODS:
@@ -284,7 +292,7 @@ def compare(bundle, dataset: Mapping[str, Recording], test_recordings: Sequence[
             table[method]["whole" if h is None else f"{h:g}s"] = {
                 k: _mean(r[k] for r in rows) for k in ("pelvis_error_m", "objects_right", "order_accuracy")}
     log(f"{len(items)} prediction moments in {len(segments_seen)} segments; simple baselines {t_simple:.1f} s, "
-        f"unconditioned {t_uncond:.1f} s, goal-conditioned ({len(jobs)} rollouts) {t_goal:.1f} s")
+        f"unconditioned {t_uncond:.1f} s, goal-conditioned (2 x {len(jobs)} rollouts) {t_goal:.1f} s")
     return {
         "test_recordings": list(test_recordings), "segments": [f"{r}:{s}" for r, s in segments_seen],
         "moments": len(items), "settings": {"every_s": settings.every_s, "seeds": list(settings.seeds),

@@ -192,6 +192,13 @@ class RolloutConfig:
       policy_horizon_slack: the plan of a task with k objects is sampled with horizon ``4 k + slack``;
         looser than the training horizon because two- and three-person tasks have more objects than
         the one-person demonstrations, and a plan that misses its goal by one wasted action is useless.
+      plan_samples: plans drawn from the policy per prediction; the one the human would walk least
+        for is kept (straight-line walks from the pelvis extrapolated ``lead_s`` ahead along its
+        observed velocity, each pick taking the nearest object of its kind at its location). 1 = the
+        first drawn plan.
+      lead_s: how far ahead (s) the observed pelvis velocity is extrapolated for that walking cost.
+      walk_discount: the walking cost is ``sum_i walk_discount^i d_i`` over the plan's legs ``d_i``
+        (1: the total walk; < 1 weighs the first legs most: people fetch what is near first).
     """
 
     walk_speed_range: tuple[float, float] = (1.0, 1.35)
@@ -203,10 +210,18 @@ class RolloutConfig:
     surface_grid: int = 7
     clearance: float = 0.05
     policy_horizon_slack: int = 8
+    plan_samples: int = 16
+    lead_s: float = 1.0
+    walk_discount: float = 0.5
 
     def __post_init__(self) -> None:
         if self.policy_horizon_slack < 0:
             raise ConfigError(f"rollout.policy_horizon_slack must be >= 0, got {self.policy_horizon_slack}")
+        if not 0 < self.walk_discount <= 1:
+            raise ConfigError(f"rollout.walk_discount must be in (0, 1], got {self.walk_discount!r}")
+        if not isinstance(self.plan_samples, int) or self.plan_samples < 1 or self.lead_s < 0:
+            raise ConfigError(f"rollout.plan_samples must be an integer >= 1 and rollout.lead_s >= 0, got "
+                              f"{self.plan_samples!r}, {self.lead_s!r}")
         lo, hi = self.walk_speed_range
         if not 0 < lo <= hi:
             raise ConfigError(f"rollout.walk_speed_range must be 0 < low <= high, got {self.walk_speed_range}")

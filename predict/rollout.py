@@ -6,23 +6,25 @@
     model = load_default_model()                      # trains the default config first if needed
     forecast, details = predict_forecast(model, recording, segment, seed=0)
 
-For a task segment of a recording it
+For a task segment of a recording (:func:`predict_forecast`: from its start; :func:`segment_job`:
+from any frame of it, the human observed there) it
 
-1. builds the task (its objects, where they are at the segment start, where they end) and samples
-   a plan from the MaxEnt policy (``predict.policy``; stochastic by ``seed``; horizon
-   ``4 k + rollout.policy_horizon_slack`` for k objects);
+1. builds the task (its objects, where they are now, where they end, the object the human carries
+   now) and draws ``rollout.plan_samples`` plans from the MaxEnt policy (``predict.policy``;
+   stochastic by ``seed``; horizon ``4 k + rollout.policy_horizon_slack`` for k objects), keeping
+   the one the human would walk least for (:func:`choose_plan`);
 2. turns each action into goals (``predict.goals``): ``go_L`` walks to the stance in front of the
    next hand target at L (the object to pick, or the closest free point to place on), with
    pelvis sub-goals one second's walk ahead of the human's progress along the path, at a walking
-   speed drawn per walk; ``pick`` /
-   ``place`` is one call of the hand network with the object / placement point as goal; the
-   object of a pick is drawn among the task's objects of that kind at L;
+   speed drawn per walk; ``pick`` / ``place`` is one call of the hand network with the object /
+   placement point as goal; a pick takes the task object of its kind at L nearest to the human;
 3. chains the networks at 10 Hz: every call sees the last ``1 + n_obs`` poses (the recorded ones
-   before the segment start, then its own predictions), canonicalised at the latest, and
+   before the prediction moment, then its own predictions), canonicalised at the latest, and
    predicts ``n_pred`` poses; a walk ends once the pelvis is within ``arrive_tolerance`` of its
-   stance, or after ``max_walk_factor`` times the schedule's duration;
+   stance, or after ``max_walk_factor`` times the schedule's duration. :func:`predict_many` runs
+   many predictions at once, batching their network calls;
 4. returns the planner's :class:`lgpjax.geometry.forecast.HumanForecast` (pelvis ``(x, y)`` per 10 Hz
-   step, step 0 = the segment start; ``human-carry`` intervals from each grasp step to its release
+   step, step 0 = the prediction moment; ``human-carry`` intervals from each grasp step to its release
    step) and a :class:`LongTermPrediction` with the full-body poses, the plan, the events and the
    ``human-at`` timeline.
 """
@@ -338,9 +340,12 @@ class _Rollout:
 def _plan_targets(state: _Rollout, actions: tuple[str, ...], task_objects: tuple[str, ...],
                   where: dict[str, str], held: str | None = None) -> list[tuple[str, str, str, np.ndarray | None]]:
     """Per action ``(action, location, object, hand target)``; ``go`` actions get the target of the next
-    manipulation at their location (None when nothing follows); ``held``: the object carried at the start."""
+    manipulation at their location (None when nothing follows); ``held``: the object carried at the start.
+    A pick takes the object of its kind at its location nearest to the running position estimate
+    (:func:`plan_walk`)."""
     position = None
     out = []
+    here = state.pelvis()
     for action in actions:
         if action in GO_ACTIONS:
             position = GO_ACTIONS[action]
@@ -353,15 +358,69 @@ def _plan_targets(state: _Rollout, actions: tuple[str, ...], task_objects: tuple
             options = sorted(o for o in task_objects if object_kind(o) == kind and where.get(o) == position)
             if not options:
                 raise PredictError(f"plan picks a {kind} at {position}, where no task object of that kind is")
-            obj = options[int(state.rng.integers(len(options)))]
+            obj = min(options, key=lambda o: float(np.linalg.norm(state.objects[o][:2] - here)))
+            here = state.objects[obj][:2]
             where[obj] = ""
             held = obj
             out.append([action, position, obj, None])
         else:  # place
             out.append([action, position, held, None])
             where[held] = position
+            here = np.asarray(state.scene.location(position).center, float) if position else here
             held = None
     return out
+
+
+def plan_walk(actions: tuple[str, ...], objects: tuple[str, ...], where: dict[str, str], start_xy: np.ndarray,
+              objects_xy: dict[str, np.ndarray], scene: Scene, discount: float = 1.0) -> float:
+    """The straight-line walk ``sum_i discount^i d_i`` of a plan from ``start_xy``: each pick a leg to the object
+    of its kind at its location nearest to the position so far (``d = ||o - p||``, then ``p = o``), each place a
+    leg to the edge of the location (``d = max(||c - p|| - r_obs, 0)``, then ``p = c``), in metres."""
+    where = dict(where)
+    pos = np.asarray(start_xy, float)
+    location = None
+    total, weight = 0.0, 1.0
+    for action in actions:
+        if action in GO_ACTIONS:
+            location = GO_ACTIONS[action]
+        elif action in PICK_ACTIONS:
+            kind = PICK_ACTIONS[action]
+            options = [o for o in objects if object_kind(o) == kind and where.get(o) == location]
+            if not options:
+                continue
+            obj = min(options, key=lambda o: float(np.linalg.norm(objects_xy[o] - pos)))
+            total += weight * float(np.linalg.norm(objects_xy[obj] - pos))
+            weight *= discount
+            pos = np.asarray(objects_xy[obj], float)
+            where[obj] = ""
+        elif location is not None:  # place
+            loc = scene.location(location)
+            c = np.asarray(loc.center, float)
+            total += weight * max(float(np.linalg.norm(c - pos)) - loc.obstacle_radius, 0.0)
+            weight *= discount
+            pos = c
+    return total
+
+
+def choose_plan(bundle: ModelBundle, mdp, instance, observed: ObservedHuman, scene: Scene, rng: np.random.Generator):
+    """``rollout.plan_samples`` plans of the policy; the one with the shortest :func:`plan_walk` (discount
+    ``rollout.walk_discount``) from the pelvis extrapolated ``rollout.lead_s`` along its velocity over the
+    observed second (the first drawn on ties; a plan that misses the goal only when all do)."""
+    rc = bundle.config.rollout
+    pi = bundle.policy.policy(mdp, instance.horizon(rc.policy_horizon_slack))
+    plans = [bundle.policy.rollout(mdp, rng, pi) for _ in range(rc.plan_samples)]
+    if len(plans) == 1:
+        return plans[0]
+    pelvis = pelvis_positions(np.asarray(observed.history), observed.fixed_offsets)
+    seconds = (len(pelvis) - 1) / bundle.config.windows.rate_hz
+    velocity = (pelvis[-1] - pelvis[0]) / seconds if seconds > 0 else np.zeros(2)
+    start = pelvis[-1] + rc.lead_s * velocity
+    where = {o: loc for o, loc in instance.initial.items() if o != instance.held}
+    xy = {o: np.asarray(observed.objects[o][:2], float) for o in instance.objects}
+    costs = [plan_walk(p.actions, instance.objects, where, start, xy, scene, rc.walk_discount)
+             + (0.0 if p.solved else 1e3)
+             for p in plans]
+    return plans[int(np.argmin(costs))]
 
 
 def _rollout(bundle: ModelBundle, observed: ObservedHuman, instance, scene: Scene, seed: int, meta: tuple):
@@ -369,7 +428,7 @@ def _rollout(bundle: ModelBundle, observed: ObservedHuman, instance, scene: Scen
     ``(forecast, details)``."""
     rng = np.random.default_rng(seed)
     mdp = build_mdp(instance)
-    plan = bundle.policy.rollout(mdp, rng, horizon=instance.horizon(bundle.config.rollout.policy_horizon_slack))
+    plan = choose_plan(bundle, mdp, instance, observed, scene, rng)
     state = _Rollout(bundle, observed, scene, rng)
     where = {o: loc for o, loc in instance.initial.items() if o != instance.held}
     steps = _plan_targets(state, plan.actions, instance.objects, where, instance.held or None)

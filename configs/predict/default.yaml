@@ -49,3 +49,6 @@ rollout:
   surface_grid: 7
   clearance: 0.05
   policy_horizon_slack: 8       # plans of the predicted tasks: horizon 4 k + 8
+  plan_samples: 16              # plans drawn per prediction; the least walking one is kept
+  lead_s: 1.0                   # walking cost from the pelvis extrapolated 1 s along its observed velocity
+  walk_discount: 0.5            # walking cost sum_i 0.5^i d_i over the legs: near things first
