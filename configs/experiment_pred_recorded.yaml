@@ -1,7 +1,7 @@
 # Experiment B as a robustness test (beyond the paper): the planner is told the prediction (made once, at the
 # segment start, cut after its 3rd predicted carry), but the world follows the segment's RECORDED human
 # (cut after its 3rd recorded carry, as in Experiment A): it moves the objects, and a collision with it fails
-# a run. A third mode plans against the predicted path in time (one disc moving along the prediction).
+# a run. A third mode plans in time against the prediction (moving disc, waiting variants, a final park phase).
 #   lgpjax eval --config configs/experiment_pred_recorded.yaml --out DIR
 # configs/experiment_pred_repredict.yaml re-predicts at every trigger; experiment_pred.yaml is the paper's world.
 
@@ -23,7 +23,9 @@ modes:
     replan: true
     init_mode: nearest
     human_obstacles: {kind: current}
-  - name: dynamic_moving  # Dynamic LGP against the predicted path in time; gone after the prediction ends
-    replan: true
+  - name: dynamic_in_time # Dynamic LGP in time (beyond the paper): the forecast human as a disc moving along its
+    replan: true          # path, waiting variants, a final park phase keeping clear of it until the forecast ends
     init_mode: nearest
     human_obstacles: {kind: moving}
+    park: true
+    waits: [0, 10, 20, 40]

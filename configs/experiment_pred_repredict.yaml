@@ -23,7 +23,9 @@ modes:
     replan: true
     init_mode: nearest
     human_obstacles: {kind: current}
-  - name: dynamic_moving
-    replan: true
+  - name: dynamic_in_time # Dynamic LGP in time (beyond the paper): the forecast human as a disc moving along its
+    replan: true          # path, waiting variants, a final park phase keeping clear of it until the forecast ends
     init_mode: nearest
     human_obstacles: {kind: moving}
+    park: true
+    waits: [0, 10, 20, 40]

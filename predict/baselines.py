@@ -192,6 +192,22 @@ def _unconditioned(apply, net, stats, config, histories: np.ndarray, n: int, off
     return [pelvis_positions(np.asarray(r[n_obs + 1: n_obs + 1 + n]), offsets[b]) for b, r in enumerate(rows)]
 
 
+def _unconditioned_predictions(config, items) -> list[list[Prediction]]:
+    """The goal-less pelvis network's chained prediction from every moment (one batch per call)."""
+    import jax
+
+    from predict.rollout import observe_recording
+    from predict.train import NETWORK_BY_NAME, load_network, make_model, stats_arrays
+
+    net = load_network(config, NETWORK_BY_NAME["pelvis_nogoal"])
+    model = make_model(config)
+    observed = [observe_recording(recording, m.frame, config) for m, _, recording in items]
+    longest = max(len(m.future) for m, _, _ in items)
+    paths = _unconditioned(jax.jit(model.apply), net, stats_arrays(net.stats), config,
+                           np.stack([o.history for o in observed]), longest, [o.fixed_offsets for o in observed])
+    return [[Prediction(p[: len(m.future)], (), has_objects=False)] for p, (m, _, _) in zip(paths, items)]
+
+
 def score(prediction: Prediction, moment: Moment, horizon_s: float | None) -> dict:
     """The three metrics of one prediction at one horizon (module docstring); None where undefined."""
     K = len(moment.future)
@@ -218,12 +234,11 @@ def _mean(values) -> dict:
 
 
 def compare(bundle, dataset: Mapping[str, Recording], test_recordings: Sequence[str],
-            settings: BaselineSettings = BaselineSettings(), log=print) -> dict:
+            settings: BaselineSettings = BaselineSettings(), log=print,
+            methods: Sequence[str] = METHODS) -> dict:
     """Every method on every prediction moment of the test recordings' selected segments (module docstring)."""
     from predict.features import task_instance_at
     from predict.rollout import predict_many, segment_job
-    from predict.train import NETWORK_BY_NAME, load_network, make_model, stats_arrays
-
     config = bundle.config
     t0 = time.perf_counter()
     items = []  # (moment, scene, recording)
@@ -253,24 +268,16 @@ def compare(bundle, dataset: Mapping[str, Recording], test_recordings: Sequence[
     t_simple = time.perf_counter() - t0
     # the unconditioned network, all moments in one batch per chained call
     t1 = time.perf_counter()
-    net = load_network(config, NETWORK_BY_NAME["pelvis_nogoal"])
-    model = make_model(config)
-    from predict.rollout import observe_recording
-
-    observed = [observe_recording(recording, m.frame, config) for m, _, recording in items]
-    longest = max(len(m.future) for m, _, _ in items)
-    import jax
-
-    paths = _unconditioned(jax.jit(model.apply), net, stats_arrays(net.stats), config,
-                           np.stack([o.history for o in observed]), longest, [o.fixed_offsets for o in observed])
-    preds["unconditioned"] = [[Prediction(p[: len(m.future)], (), has_objects=False)] for p, (m, _, _) in
-                              zip(paths, items)]
+    if "unconditioned" in methods:
+        preds["unconditioned"] = _unconditioned_predictions(config, items)
     t_uncond = time.perf_counter() - t1
     # the goal-conditioned hierarchy: every moment and seed in one batched predict_many
     t2 = time.perf_counter()
     one_plan = dataclasses.replace(bundle, config=dataclasses.replace(
         config, rollout=dataclasses.replace(config.rollout, plan_samples=1)))
     for method, model_bundle in (("goal_conditioned_one_plan", one_plan), ("goal_conditioned", bundle)):
+        if method not in methods:
+            continue
         jobs, owners = [], []
         for i, (moment, scene, recording) in enumerate(items):
             for seed in settings.seeds:
@@ -285,7 +292,7 @@ def compare(bundle, dataset: Mapping[str, Recording], test_recordings: Sequence[
         preds[method] = grouped
     t_goal = time.perf_counter() - t2
     table: dict = {}
-    for method in METHODS:
+    for method in [m for m in METHODS if m in methods and preds[m]]:
         table[method] = {}
         for h in HORIZONS_S:
             rows = [score(p, m, h) for (m, _, _), ps in zip(items, preds[method]) for p in ps]
@@ -308,7 +315,7 @@ def format_table(report: dict) -> str:
     cols = ["1s", "3s", "10s", "whole"]
     lines = ["| method | metric | 1 s | 3 s | 10 s | whole task |", "|---|---|---|---|---|---|"]
     names = {"pelvis_error_m": "pelvis error (m)", "objects_right": "objects right", "order_accuracy": "order accuracy"}
-    for method in METHODS:
+    for method in [m for m in METHODS if m in report["table"]]:
         for key, label in names.items():
             cells = []
             for c in cols:
@@ -331,7 +338,7 @@ def figure(report: dict, path) -> None:
 
     cols, xs = ["1s", "3s", "10s", "whole"], [1, 3, 10, 30]
     fig, ax = plt.subplots(figsize=(6, 4))
-    for method in METHODS:
+    for method in [m for m in METHODS if m in report["table"]]:
         ys = [report["table"][method][c]["pelvis_error_m"]["mean"] for c in cols]
         ax.plot(xs, ys, marker="o", label=method.replace("_", " "))
     ax.set_xscale("log")

@@ -74,6 +74,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     bl.add_argument("--every", type=float, default=5.0, help="seconds between prediction moments (default 5)")
     bl.add_argument("--seeds", type=int, default=2, help="seeds of the hierarchy per moment (default 2)")
     bl.add_argument("--max-segments", type=int, default=None, help="at most this many held-out segments")
+    bl.add_argument("--methods", default=None,
+                    help="comma-separated subset of constant_velocity, nearest_object, unconditioned, "
+                         "goal_conditioned_one_plan, goal_conditioned (default: all)")
     bl.set_defaults(func=_baselines)
     parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
 
@@ -207,8 +210,14 @@ def _baselines(args) -> int:
     dataset = load_dataset(directory)
     _, test = split_participants(tuple(dataset), config.windows)
     bundle = ModelBundle.load(config)
+    from predict.baselines import METHODS
+
+    methods = tuple(args.methods.split(",")) if args.methods else METHODS
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ConfigError(f"--methods: unknown {', '.join(unknown)}; known: {', '.join(METHODS)}")
     settings = BaselineSettings(every_s=args.every, seeds=tuple(range(args.seeds)), max_segments=args.max_segments)
-    report = compare(bundle, dataset, test, settings, log=lambda s: print(s, file=sys.stderr))
+    report = compare(bundle, dataset, test, settings, log=lambda s: print(s, file=sys.stderr), methods=methods)
     report["command"] = "lgpjax predict " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     report["data_dir"] = str(directory)
     make_output_dir(args.out)

@@ -372,13 +372,14 @@ def _plan_targets(state: _Rollout, actions: tuple[str, ...], task_objects: tuple
 
 
 def plan_walk(actions: tuple[str, ...], objects: tuple[str, ...], where: dict[str, str], start_xy: np.ndarray,
-              objects_xy: dict[str, np.ndarray], scene: Scene, discount: float = 1.0) -> float:
+              objects_xy: dict[str, np.ndarray], scene: Scene, discount: float = 1.0,
+              location: str | None = None) -> float:
     """The straight-line walk ``sum_i discount^i d_i`` of a plan from ``start_xy``: each pick a leg to the object
     of its kind at its location nearest to the position so far (``d = ||o - p||``, then ``p = o``), each place a
-    leg to the edge of the location (``d = max(||c - p|| - r_obs, 0)``, then ``p = c``), in metres."""
+    leg to the edge of the location (``d = max(||c - p|| - r_obs, 0)``, then ``p = c``), in metres;
+    ``location``: where the human is at the start (a plan may begin with a pick there)."""
     where = dict(where)
     pos = np.asarray(start_xy, float)
-    location = None
     total, weight = 0.0, 1.0
     for action in actions:
         if action in GO_ACTIONS:
@@ -417,7 +418,8 @@ def choose_plan(bundle: ModelBundle, mdp, instance, observed: ObservedHuman, sce
     start = pelvis[-1] + rc.lead_s * velocity
     where = {o: loc for o, loc in instance.initial.items() if o != instance.held}
     xy = {o: np.asarray(observed.objects[o][:2], float) for o in instance.objects}
-    costs = [plan_walk(p.actions, instance.objects, where, start, xy, scene, rc.walk_discount)
+    here = instance.position if instance.position in GO_ACTIONS.values() else None
+    costs = [plan_walk(p.actions, instance.objects, where, start, xy, scene, rc.walk_discount, here)
              + (0.0 if p.solved else 1e3)
              for p in plans]
     return plans[int(np.argmin(costs))]
