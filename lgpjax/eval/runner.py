@@ -195,6 +195,7 @@ def _run_experiment(
                               "use the same config or another --out")
     timers = timers or Timers()
     previous_times = _previous_times(out / TIMES_FILE, resume)
+    kept = read_records(results) if resume else []  # checked before the data is read: a bad line costs nothing
     wall_start = time.perf_counter()
     with timers.stage("data"):
         if tasks is None:
@@ -220,7 +221,7 @@ def _run_experiment(
     make_output_dir(out)
     atomic_write_text(previous, json.dumps(settings, indent=1) + "\n")
     atomic_write_text(out / IDENTITY_FILE, json.dumps(identity, indent=1) + "\n")
-    done = {(segment_key(r), r["mode"]) for r in read_records(results)} if resume else set()
+    done = {(segment_key(r), r["mode"]) for r in kept}
     log(f"data: {directory} ({len(tasks)} {'runs' if config.prediction.enabled else 'segments'}); modes: "
         f"{', '.join(m.name for m in config.modes)}; {len(done)} runs already in {results}")
     total = sum(1 for m in config.modes for t in tasks if (_task_key(t), m.name) not in done)
