@@ -115,3 +115,19 @@ def check_paths_figure_shows_the_robot(of_segment: dict[str, dict], modes: list[
         cols_a = np.nonzero(only_a)[1].mean()
         cols_b = np.nonzero(only_b)[1].mean()
         assert (cols_a > cols_b) == (mean_x > 0), (mode, mean_x, cols_a, cols_b)
+
+
+def check_animation_shows_the_robot_moving(gif: Path, min_frames: int) -> None:
+    """The GIF's first frame shows the robot disc (tab:blue, the dynamic mode's colour) and its last frame
+    clearly more of that colour (the trail behind the robot grows). GIF frames are quantised to a palette
+    of their own, so the colour is matched by hue: blue well above red and green, green not near 0 (which
+    leaves out the chairs' light cyan and the pure blue of the blue objects)."""
+    from PIL import ImageSequence
+
+    counts = []
+    with Image.open(gif) as image:
+        for frame in ImageSequence.Iterator(image):
+            r, g, b = np.moveaxis(np.asarray(frame.convert("RGB"), int), -1, 0)
+            counts.append(int(np.sum((b - r > 70) & (b - g > 30) & (g > 60))))
+    assert len(counts) >= min_frames, len(counts)
+    assert counts[0] > 10 and counts[-1] > counts[0] + 20, counts

@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from lgpjax.cli import main
 from lgpjax.errors import ConfigError
@@ -20,7 +19,12 @@ from lgpjax.lgp import NLPSettings, PlannerConfig, make_task
 from lgpjax.paths import configs_dir
 from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
-from report_checks import check_paths_figure_shows_the_robot, check_report_table, color_mask
+from report_checks import (
+    check_animation_shows_the_robot_moving,
+    check_paths_figure_shows_the_robot,
+    check_report_table,
+    color_mask,
+)
 
 DOMAIN = load_domain(configs_dir() / "domains" / "set_table.pddl")
 SCENE = reference_scene()
@@ -102,8 +106,8 @@ def test_resume_after_an_interruption_loses_nothing_finished(tmp_path, monkeypat
     assert color_mask(out / "figures" / "paths.png", HUMAN_COLOR).sum() > 5
     of_segment = {r["mode"]: r for r in records if r["task"] == "a"}
     check_paths_figure_shows_the_robot(of_segment, ["single", "dynamic"], MODE_COLORS, tmp_path)
-    with Image.open(out / "animation.gif") as gif:
-        assert gif.n_frames >= 9
+    # the animation (the last mode, dynamic) shows its robot moving
+    check_animation_shows_the_robot_moving(out / "animation.gif", 9)
 
 
 def test_existing_results_are_never_overwritten_and_resume_needs_the_same_settings(tmp_path):

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from lgpjax.eval import runner
 from lgpjax.eval.config import (
@@ -32,7 +31,7 @@ from lgpjax.lgp.planner import ModeConfig
 from lgpjax.paths import configs_dir
 from lgpjax.geometry.scene import reference_scene
 from lgpjax.symbolic import load_domain
-from report_checks import check_report_table, color_mask
+from report_checks import check_animation_shows_the_robot_moving, check_report_table, color_mask
 
 DOMAIN = load_domain(configs_dir() / "domains" / "set_table.pddl")
 
@@ -141,7 +140,7 @@ def test_experiment_b_records_resume_and_the_plan_reads_the_prediction(tiny_mode
     assert color_mask(figures / "paths.png", MODE_COLORS["single"]).sum() > 20
     assert color_mask(figures / "paths.png", MODE_COLORS["dynamic"]).sum() > 20
     assert color_mask(figures / "time_vs_progress.png", MODE_COLORS["dynamic"], 0.5).sum() > 10
-    assert Image.open(out / "animation.gif").n_frames >= 3
+    check_animation_shows_the_robot_moving(out / "animation.gif", 3)
 
     # resume: drop the last two records as a kill would have lost them; only those runs are redone
     lines = (out / "segments.jsonl").read_text().splitlines()
