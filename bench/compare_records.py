@@ -1,12 +1,13 @@
 """Compare two ``segments.jsonl`` files run by run: outcomes equal, robot paths within a tolerance.
 
-    python bench/compare_records.py BEFORE/segments.jsonl AFTER/segments.jsonl [--tol 1e-6]
+    python bench/compare_records.py BEFORE/segments.jsonl AFTER/segments.jsonl [--tol 1e-6] [--common]
 
 A run is matched by its segment and mode. Equal means: success, failure reason, goal
 reached, collision count, searches (replans) and the skeletons taken are the same, and
 the robot paths have the same length with ``max |x_before - x_after| <= tol`` (m; the
 records round positions to 1e-4 m, so a difference below that shows as 0). Prints one
-line per run that differs and a summary; exit code 1 when any differs.
+line per run that differs and a summary; exit code 1 when any differs. ``--common``
+compares only the runs present in both files (e.g. a 5-segment run against a full one).
 """
 
 from __future__ import annotations
@@ -51,8 +52,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("before")
     parser.add_argument("after")
     parser.add_argument("--tol", type=float, default=1e-6)
+    parser.add_argument("--common", action="store_true", help="only the runs present in both files")
     args = parser.parse_args(argv)
     before, after = _load(args.before), _load(args.after)
+    if args.common:
+        shared = set(before) & set(after)
+        before = {k: v for k, v in before.items() if k in shared}
+        after = {k: v for k, v in after.items() if k in shared}
     bad = 0
     for key in sorted(set(before) | set(after), key=str):
         if key not in before or key not in after:

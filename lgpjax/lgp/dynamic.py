@@ -15,7 +15,7 @@ records) and does three things:
   timeout (failure). Single planning ends when its plan and the human's part are over,
   with success when the deduced state is a goal state and the robot never collided.
 
-The record (:func:`lgpjax.lgp.record.run_record`) is what ``segments.jsonl`` holds.
+The record (:meth:`Run.record`) is what ``segments.jsonl`` holds.
 """
 
 from __future__ import annotations
@@ -25,9 +25,10 @@ from collections.abc import Callable, Generator
 import numpy as np
 
 from lgpjax.geometry.forecast import HumanForecast
-from lgpjax.lgp.executor import Collision, ExecutorConfig, World, execute_step
+from lgpjax.lgp.executor import Collision, ExecutorConfig, World, execute_step, scene_discs
 from lgpjax.lgp.moment import Outcome, Plan, Request, Snapshot, Timer, advance
 from lgpjax.lgp.planner import ModeConfig, PlannerConfig, check_forecast
+from lgpjax.lgp.record import interference
 from lgpjax.lgp.state import deduced_state, is_goal
 from lgpjax.lgp.task import SegmentTask
 
@@ -38,6 +39,10 @@ Forecaster = Callable[[SegmentTask, int], HumanForecast]
 def ground_truth_forecaster(task: SegmentTask, step: int) -> HumanForecast:
     """The true human from ``step`` on (:meth:`HumanForecast.shifted`)."""
     return task.human.shifted(min(step, task.human.n_steps))
+
+
+def _round(points, digits: int = 4) -> list[list[float]]:
+    return np.round(np.asarray(points, dtype=float), digits).tolist()
 
 
 class Run:
@@ -170,7 +175,68 @@ class Run:
                 path.append([int(self.world.step), round(float(p[0]), 4), round(float(p[1]), 4)])
 
     def record(self) -> dict:
-        """The JSON-ready result of the finished run (:func:`lgpjax.lgp.record.run_record`)."""
-        from lgpjax.lgp.record import run_record
+        """The JSON-ready result of the finished run (interference: :func:`lgpjax.lgp.record.interference`)."""
+        task = self.task
+        path = np.asarray(self.robot_path, dtype=float)
+        length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))) if len(path) > 1 else 0.0
+        completion = int(self.world.step)
+        fps = task.frames_per_step
+        human_set, task_set = set(task.human_objects), set(task.objects)
+        union = human_set | task_set
+        done = self.robot_done_step if self.goal_reached else None
+        if self.goal_reached and done is None:
+            done = 0  # the human did everything: the robot had no task
+        collisions = [{"step": c.step, "name": c.name, "clearance": round(c.clearance, 4),
+                       "robot_speed": round(c.robot_speed, 3), "human_speed": round(c.human_speed, 3)}
+                      for c in self.collisions]
+        human_discs = []
+        if self.first_problem is not None:
+            human_discs = [
+                {"name": o.name, "center": None if o.center is None else list(o.center), "radius": o.radius,
+                 "window": None if o.window is None else list(o.window), "moving": o.centers is not None}
+                for o in self.first_problem.obstacles if o.name is not None and o.name.startswith("human")
+            ]
+        return {
+            "segment": dict(task.segment) if task.segment else {"name": task.name},
+            "task": task.name,
+            "mode": self.mode.name,
+            "success": bool(self.success),
+            "failure_reason": self.failure_reason,
+            "goal_reached": bool(self.goal_reached),
+            "n_collisions": len(self.collisions),
+            "collisions": collisions[:20],
+            "min_clearance": {k: round(v, 4) for k, v in self.world.min_clearance.items()},
+            "interference": interference(path, task.human.positions, task.human.radius, task.scene.robot_radius,
+                                         collisions, done),
+            "robot_path": _round(path),
+            "human_path": _round(task.human.positions),
+            "dt": self.config.dt,
+            "completion_steps": completion,
+            "robot_done_step": done,
+            "completion_frames": completion * fps,
+            "human_end_step": int(task.human_end_step),
+            "human_duration_frames": int(task.human_duration_frames),
+            "human_duration_steps": task.human_duration_frames / fps,
+            "task_time_reduction": (completion * fps / task.human_duration_frames) if task.human_duration_frames else None,
+            "path_length": length,
+            "symbolic_plan_times": [s["seconds"] for s in self.searches],
+            "searches": self.searches,
+            "n_replans": len(self.searches),
+            "nlp": self.nlp_events,
+            "plans": self.plans,
+            "robot_objects": list(self.world.placed),
+            "robot_task_objects": list(task.robot_objects),
+            "human_objects": list(task.human_objects),
+            "iou": len(human_set & task_set) / len(union) if union else 1.0,
+            "scene": {
+                "obstacles": [{"name": n, "center": _round(c)[0:2], "radius": r} for n, c, r in scene_discs(task)],
+                "locations": [{"name": loc.name, "center": list(loc.center), "obstacle_radius": loc.obstacle_radius,
+                               "area_radius": loc.area_radius, "limit_radius": loc.limit_radius}
+                              for loc in task.scene.locations],
+                "robot_radius": task.scene.robot_radius, "human_radius": task.human.radius,
+                "robot_start": list(task.robot_start), "human_discs_first_plan": human_discs,
+            },
+            "object_paths": self.object_paths,
+            "events": self.world.events,
+        }
 
-        return run_record(self)
