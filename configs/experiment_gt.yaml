@@ -3,7 +3,8 @@
 # Dynamic LGP, and the same two planning in time (the whole forecast human as a moving disc,
 # waiting variants, a final park phase) beside them.
 # Read by `lgpjax eval --config configs/experiment_gt.yaml --out DIR` (lgpjax.eval.config.ExperimentConfig;
-# strict keys and types: a misspelt key is an error naming it). Every value below is the default.
+# strict keys and types: a misspelt key is an error naming it). Every value below is the default; the
+# modes list adds the two planning-in-time modes to the default (the paper's two).
 
 name: experiment_a_ground_truth   # label in summary.json and report.md
 

@@ -3,8 +3,9 @@
 # move remains; when it fails the robot waits one trigger and searches again. This is where the
 # paper's ~2k replans for k robot objects come from. Otherwise as configs/experiment_gt.yaml
 # with only the paper's two modes.
-# Read by `lgpjax eval --config configs/experiment_gt.yaml --out DIR` (lgpjax.eval.config.ExperimentConfig;
-# strict keys and types: a misspelt key is an error naming it). Every value below is the default.
+# Read by `lgpjax eval --config configs/experiment_gt_reference_check.yaml --out DIR`
+# (lgpjax.eval.config.ExperimentConfig). Every value below is the default except name,
+# planner.feasibility_check and report (no figures, no animation).
 
 name: experiment_a_reference_check   # label in summary.json and report.md
 

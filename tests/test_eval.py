@@ -183,4 +183,7 @@ def test_cli_reports_config_errors_on_one_line(tmp_path, capsys):
 def test_shipped_config_is_the_default_experiment():
     from lgpjax.eval.config import load_experiment_config
 
-    assert load_experiment_config(configs_dir() / "experiment_gt.yaml") == ExperimentConfig()
+    from lgpjax.lgp.planner import DYNAMIC, DYNAMIC_IN_TIME, SINGLE, SINGLE_IN_TIME
+
+    shipped = load_experiment_config(configs_dir() / "experiment_gt.yaml")
+    assert shipped == ExperimentConfig(modes=(SINGLE, DYNAMIC, SINGLE_IN_TIME, DYNAMIC_IN_TIME))

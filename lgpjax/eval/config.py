@@ -19,7 +19,7 @@ from lgpjax.config import load_config
 from lgpjax.errors import ConfigError
 from lgpjax.lgp.executor import ExecutorConfig
 from lgpjax.lgp.ground_truth import GroundTruthHuman
-from lgpjax.lgp.planner import DYNAMIC, DYNAMIC_IN_TIME, SINGLE, SINGLE_IN_TIME, ModeConfig, PlannerConfig
+from lgpjax.lgp.planner import DYNAMIC, SINGLE, ModeConfig, PlannerConfig
 
 
 @dataclass(frozen=True)
@@ -118,8 +118,9 @@ class ExperimentConfig:
       prediction: the predicted human the planner sees instead (Experiment B).
       planner: planner settings shared by the modes.
       executor: execution and clearance checks.
-      modes: the planning modes run on every segment, in order (default: the paper's two and
-        the same two planning in time).
+      modes: the planning modes run on every segment, in order (default: the paper's two;
+        ``configs/experiment_gt.yaml`` adds :data:`~lgpjax.lgp.planner.SINGLE_IN_TIME` and
+        :data:`~lgpjax.lgp.planner.DYNAMIC_IN_TIME`).
       reference_mode: the mode the path ratio divides by (single planning).
       report: figures and animation.
     """
@@ -135,7 +136,7 @@ class ExperimentConfig:
     prediction: PredictionConfig = PredictionConfig()
     planner: PlannerConfig = PlannerConfig()
     executor: ExecutorConfig = ExecutorConfig()
-    modes: tuple[ModeConfig, ...] = (SINGLE, DYNAMIC, SINGLE_IN_TIME, DYNAMIC_IN_TIME)
+    modes: tuple[ModeConfig, ...] = (SINGLE, DYNAMIC)
     reference_mode: str = "single"
     report: ReportConfig = ReportConfig()
 
