@@ -6,7 +6,10 @@ Runs, in the same process and on the same machine:
    lockstep (one ranking call per planning moment, one solver call per rank round or
    re-solve round over all segments), exactly what ``lgpjax eval`` does;
 2. ``unbatched`` (the baseline): the same evaluation one segment at a time (each segment's
-   ranking and solves are their own calls).
+   ranking and solves are their own calls);
+3. ``ipopt`` (the second baseline): the same evaluation one segment at a time with the
+   planner's NLP backend set to IPOPT (``nlp.backend: ipopt``: CasADi / IPOPT, one NLP at a
+   time; ranking stays the batched cost evaluation).
 
 The batched run goes first, so the baseline profits from every shape the batched run
 already compiled (the comparison is conservative). Each run's wall time is split into
@@ -20,6 +23,7 @@ saved with the command line and both tables in ``bench/results/eval_<device>_<ti
     .venv/bin/python bench/eval.py --dtype float32       # on a GPU
     .venv/bin/python bench/eval.py --profile /tmp/trace  # + a JAX profiler trace of the batched run
     .venv/bin/python bench/eval.py --skip-baseline       # the batched run only
+    .venv/bin/python bench/eval.py --skip-ipopt          # batched and unbatched JAX only
 """
 
 from __future__ import annotations
@@ -68,6 +72,7 @@ def main(argv=None) -> int:
     parser.add_argument("--limit", type=int, default=None, help="only the first N segments (default: all)")
     parser.add_argument("--dtype", choices=("float64", "float32"), default=None, help="override planner.nlp.dtype")
     parser.add_argument("--skip-baseline", action="store_true", help="run the batched evaluation only")
+    parser.add_argument("--skip-ipopt", action="store_true", help="no IPOPT-backed baseline run")
     parser.add_argument("--profile", default=None, help="write a JAX profiler trace of the batched run to this directory")
     parser.add_argument("--json", default=None, help="output JSON (default bench/results/eval_<device>_<time>.json)")
     args = parser.parse_args(argv)
@@ -83,6 +88,10 @@ def main(argv=None) -> int:
         rows["batched"] = _run(config, Path(tmp) / "batched", True, args.limit, args.profile)
         if not args.skip_baseline:
             rows["unbatched"] = _run(config, Path(tmp) / "unbatched", False, args.limit, None)
+        if not (args.skip_baseline or args.skip_ipopt):
+            nlp = dataclasses.replace(config.planner.nlp, backend="ipopt")
+            ipopt = dataclasses.replace(config, planner=dataclasses.replace(config.planner, nlp=nlp))
+            rows["ipopt"] = _run(ipopt, Path(tmp) / "ipopt", False, args.limit, None)
 
     print(f"\n{'stage':>12} " + " ".join(f"{name:>12}" for name in rows))
     for stage in STAGES:
@@ -95,10 +104,15 @@ def main(argv=None) -> int:
         for mode, m in row["modes"].items():
             rate = "-" if m["success_rate"] is None else f"{100 * m['success_rate']:.1f} %"
             print(f"  {mode}: {m['n_segments']} segments, success {rate}")
-    ratio = None
+    ratio = ratio_ipopt = None
     if "unbatched" in rows:
         ratio = rows["unbatched"]["wall_s"] / rows["batched"]["wall_s"]
-        print(f"batched is {ratio:.2f}x faster than segment by segment")
+        print(f"batched is {ratio:.2f}x faster than segment by segment (target >= 3x)")
+    if "ipopt" in rows:
+        ratio_ipopt = rows["ipopt"]["wall_s"] / rows["batched"]["wall_s"]
+        nlp_ratio = rows["ipopt"]["stages"]["seconds"]["nlp"] / max(rows["batched"]["stages"]["seconds"]["nlp"], 1e-9)
+        print(f"batched is {ratio_ipopt:.2f}x faster than the IPOPT-backed planner (target >= 5x); "
+              f"NLP stage {nlp_ratio:.2f}x")
     gpu = not device.startswith("cpu")
     target = TARGET_GPU_S if gpu else TARGET_CPU_S
     met = rows["batched"]["wall_s"] <= target
@@ -113,7 +127,7 @@ def main(argv=None) -> int:
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "device": device, "host": platform.platform(), "cpu_count": os.cpu_count(), "load_average": os.getloadavg(),
         "config": args.config, "limit": args.limit, "dtype": config.planner.nlp.dtype,
-        "runs": rows, "speedup_batched_vs_unbatched": ratio, "target_s": target, "target_met": met,
+        "runs": rows, "speedup_batched_vs_unbatched": ratio, "speedup_batched_vs_ipopt": ratio_ipopt, "target_s": target, "target_met": met,
     }
     out.write_text(json.dumps(record, indent=1) + "\n")
     print(f"saved {out}")

@@ -9,6 +9,8 @@ and saves ``bench/results/nlp_<subcommand>_<date>.json`` with the exact command 
     python bench/nlp.py compile [--n 64]
     python bench/nlp.py warm    [--n 16] [--shift 10]
     python bench/nlp.py ipopt-sample [--n 32]
+    python bench/nlp.py unseen  [--n 64] [--seed 101]
+    python bench/nlp.py discs   [--counts 64,512,4096]
     python bench/nlp.py gpu     [--n 4096] [--configs float32:8:cyclic,float64:8:cyclic] [--repeats R]
 
 * ``single``: one NLP of T = 450 (a 25-action skeleton: 6 pick-and-place pairs and a final
@@ -31,6 +33,10 @@ and saves ``bench/results/nlp_<subcommand>_<date>.json`` with the exact command 
   kind: feasibility verdicts, cost gaps, Newton steps.
 * ``linesearch``: warm solve time and cost gap to IPOPT for ``--steps`` values of
   ``SolverOptions.line_search_steps`` on ``--n`` mixed NLPs and 24 of T = 450.
+* ``unseen``: ``--n`` problems of ``lgpjax nlp example --seed S`` (not the benchmark set), JAX
+  with and without homotopy starts against IPOPT: cost gaps, the worst cost ratios, time.
+* ``discs``: ``lgpjax nlp solve`` of one NLP of T = 70 with 64 / 512 / 4096 static discs, each
+  in a fresh process with the compilation cache off: wall time, peak RSS, verdict.
 * ``gpu``: ``--n`` NLPs of T = 450 per configuration ``dtype:block_size:linear_solver[:compact]``
   (one :func:`lgpjax.nlp.solver.solve_device` call, or with ``compact`` :func:`~lgpjax.nlp.solver.solve`,
   which compacts finished problems on the device); compile time, median time, NLPs/s,
@@ -85,7 +91,7 @@ def save(name: str, record: dict) -> Path:
     RESULTS.mkdir(parents=True, exist_ok=True)
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     path = RESULTS / f"nlp_{name}_{stamp}.json"
-    record = {"command": " ".join(["python", *sys.argv]), "date": stamp, **record}
+    record = {"command": " ".join(["python", *sys.argv]), "date": stamp, "load_average_at_save": os.getloadavg(), **record}
     path.write_text(json.dumps(record, indent=1, default=float) + "\n")
     print(f"saved {path.relative_to(ROOT)}")
     return path
@@ -205,7 +211,8 @@ def run_batch(args) -> dict:
     _print_accuracy(acc)
     return save("batch", {"hardware": hw, "n": args.n, "humans": args.humans, "starts": args.starts, "T": Ts,
                           "jax_first_s": first, "jax_median_s": jax_s, "jax_times_s": times, "jax_newton_steps": steps,
-                          "ipopt_sum_s": ipopt_sum, "ratio": ratio, "accuracy": acc, "jax_statuses": _statuses(sols)})
+                          "ipopt_sum_s": ipopt_sum, "ipopt_iterations": [s.iterations for s in ipopt_sols],
+                          "ratio": ratio, "accuracy": acc, "jax_statuses": _statuses(sols)})
 
 
 # -- cli / compile -------------------------------------------------------------------------------
@@ -268,6 +275,93 @@ def run_compile(args) -> dict:
           f"{record['single_bucket_first_call_s']:.1f} s (compile + solve; target <= 5 s); then {args.n} problems "
           f"(compacted widths): {record['batch_first_call_s']:.1f} s; {record['compiled_variants']} compiled variants")
     return save("compile", {"hardware": hw, "n": args.n, **record})
+
+
+# -- unseen problems, homotopy starts -----------------------------------------------------------
+
+
+def run_unseen(args) -> dict:
+    """Problems of ``lgpjax nlp example --seed S`` (not the benchmark's): JAX with and without homotopy
+    starts (warm, same process) against IPOPT one by one: cost gaps, worst problems, time."""
+    from dataclasses import replace as _replace
+
+    from lgpjax.lgp.instances import example_problems
+    from lgpjax.nlp import SolverOptions, solve_problems
+
+    hw = hardware()
+    _print_hardware(hw)
+    problems = example_problems(args.n, seed=args.seed, disc_kinds=_kinds(args.humans))
+    ipopt_sols, ipopt_sum, _ = _ipopt(problems)
+    rows = {}
+    for name, homotopy in (("homotopy_off", False), ("homotopy_on", True)):
+        options = SolverOptions(homotopy=homotopy)
+        sols, first, times = _timed(lambda: solve_problems(problems, options), args.repeats)
+        acc = accuracy(sols, ipopt_sols)
+        ratios = sorted(((j.cost / i.cost, p.id) for j, i, p in zip(sols, ipopt_sols, problems)
+                         if j.feasible and i.feasible), reverse=True)[:5]
+        rows[name] = {"first_call_s": first, "warm_median_s": _median(times), "accuracy": acc,
+                      "worst_cost_ratios": ratios, "steps_median": float(np.median([s.iterations for s in sols])),
+                      "false_claims": sum(s.feasible and s.max_violation > 1e-3 for s in sols)}
+        print(f"  {name:>13}: warm {_median(times):.2f} s (first {first:.1f} s); ratio IPOPT / JAX {ipopt_sum / _median(times):.2f}x; "
+              f"worst cost ratios {[(round(r, 2), i) for r, i in ratios[:3]]}")
+        _print_accuracy(acc)
+    cost = rows["homotopy_on"]["warm_median_s"] / rows["homotopy_off"]["warm_median_s"]
+    print(f"  ipopt summed solve time {ipopt_sum:.2f} s; homotopy starts cost {cost:.2f}x the time; load {os.getloadavg()}")
+    return save("unseen", {"hardware": hw, "n": args.n, "seed": args.seed, "humans": args.humans,
+                           "ipopt_sum_s": ipopt_sum, "ipopt_iterations_median": float(np.median([s.iterations for s in ipopt_sols])),
+                           "rows": rows, "homotopy_time_factor": cost, "load_average": os.getloadavg()})
+
+
+# -- disc scaling -------------------------------------------------------------------------------
+
+
+def many_disc_problem(n_discs: int, seed: int = 0, T: int = 70):
+    """One NLP of ``T`` steps from (0, 0) to the circle around (4, 0) with ``n_discs`` static discs:
+    two beside the straight path (they bind) and the rest scattered over a 60 m square, none
+    within 0.4 m of the straight segment (so the problem stays feasible whatever their number)."""
+    from lgpjax.nlp import NLPProblem, Obstacle, Waypoint
+
+    rng = np.random.default_rng(seed)
+    discs = [Obstacle((2.0, 0.25), 0.2, name="near-a"), Obstacle((3.0, -0.3), 0.15, name="near-b")]
+    while len(discs) < n_discs:
+        c = rng.uniform(-30.0, 30.0, 2)
+        along = min(max(c[0], 0.0), 4.0)
+        if np.hypot(c[0] - along, c[1]) > 0.4 + 0.1:
+            discs.append(Obstacle((float(c[0]), float(c[1])), 0.1))
+    return NLPProblem(f"discs-{n_discs}", (0.0, 0.0), T, (Waypoint(T, (4.0, 0.0), 0.3),), tuple(discs[:n_discs]))
+
+
+def run_discs(args) -> dict:
+    """``lgpjax nlp solve`` of one problem (T = 70) per disc count, each in a fresh process: wall time and peak RSS."""
+    import resource
+
+    from lgpjax.nlp.io import write_problems
+
+    hw = hardware()
+    _print_hardware(hw)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (int(v) for v in args.counts.split(",")):
+            path = Path(tmp) / f"d{n}.jsonl"
+            out = Path(tmp) / f"s{n}.jsonl"
+            write_problems(path, [many_disc_problem(n, args.seed)])
+            env = {**os.environ, "LGPJAX_COMPILE_CACHE": "0"}
+            code = ("import resource, runpy, sys; sys.argv = ['lgpjax'] + sys.argv[1:]\n"
+                    "from lgpjax.cli import main\nrc = main(sys.argv[1:])\n"
+                    "print('RSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr); sys.exit(rc)")
+            start = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", code, "nlp", "solve", str(path), "--out", str(out)],
+                                  env=env, capture_output=True, text=True, timeout=args.timeout)
+            wall = time.perf_counter() - start
+            rss = [int(line.split()[1]) for line in proc.stderr.splitlines() if line.startswith("RSS")]
+            record = json.loads(out.read_text()) if proc.returncode == 0 else {}
+            row = {"discs": n, "exit_code": proc.returncode, "wall_s": wall, "peak_rss_mb": rss[0] / 1024 if rss else None,
+                   "status": record.get("status"), "feasible": record.get("feasible"),
+                   "iterations": record.get("iterations"), "load_average": os.getloadavg()}
+            rows.append(row)
+            print(f"  {n:5d} discs: exit {proc.returncode}, {wall:.1f} s, peak RSS {row['peak_rss_mb'] or 0:.0f} MB, "
+                  f"{row['status']} ({row['iterations']} Newton steps); load {os.getloadavg()[0]:.1f}")
+    return save("discs", {"hardware": hw, "T": 70, "compile_cache": "off", "rows": rows})
 
 
 # -- warm starts --------------------------------------------------------------------------------
@@ -478,8 +572,8 @@ def run_gpu(args) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    commands = {name: sub.add_parser(name) for name in ("single", "batch", "cli", "compile", "warm", "ipopt-sample", "dtype", "linesearch", "gpu")}
-    defaults_n = {"single": 1, "batch": 64, "cli": 64, "compile": 64, "warm": 16, "ipopt-sample": 32, "dtype": 12, "linesearch": 64, "gpu": 4096}
+    commands = {name: sub.add_parser(name) for name in ("single", "batch", "cli", "compile", "warm", "ipopt-sample", "dtype", "linesearch", "gpu", "discs", "unseen")}
+    defaults_n = {"single": 1, "batch": 64, "cli": 64, "compile": 64, "warm": 16, "ipopt-sample": 32, "dtype": 12, "linesearch": 64, "gpu": 4096, "discs": 1, "unseen": 64}
     for name, p in commands.items():
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--n", type=int, default=defaults_n[name])
@@ -492,11 +586,13 @@ def main(argv=None) -> int:
     commands["gpu"].add_argument("--configs", default="float32:2:kernel:compact,float64:2:kernel:compact",
                                  help="comma-separated dtype:block_size:linear_solver[:compact] (compact: "
                                       "solve with compaction of finished problems; else one solve_device call)")
+    commands["discs"].add_argument("--counts", default="64,512,4096", help="comma-separated disc counts")
+    commands["discs"].add_argument("--timeout", type=float, default=900.0, help="seconds per process")
     commands["gpu"].add_argument("--distinct", type=int, default=1024, help="distinct instances (tiled to --n)")
     args = parser.parse_args(argv)
     run = {"single": run_single, "batch": run_batch, "cli": run_cli, "compile": run_compile, "warm": run_warm,
            "ipopt-sample": run_ipopt_sample, "dtype": run_dtype, "linesearch": run_linesearch,
-           "gpu": run_gpu}[args.command]
+           "gpu": run_gpu, "discs": run_discs, "unseen": run_unseen}[args.command]
     run(args)
     return 0
 

@@ -32,6 +32,7 @@ from lgpjax.errors import LgpjaxError
 COMMAND_MODULES: tuple[str, ...] = (
     "lgpjax.symbolic.cli",
     "lgpjax.nlp.cli",
+    "lgpjax.lgp.cli",  # adds `nlp example` (needs the planner's instances) to the nlp group
     "lgpjax.data.cli",
     "lgpjax.eval.cli",
     "predict.cli",

@@ -247,14 +247,16 @@ def test_bucket_and_batch_size_arguments_are_checked():
 
 def test_multistart_is_never_worse_and_keeps_the_best_start():
     problems = [ref.skeleton_instances()[4], ref.skeleton_instances()[6]]
-    single = ref.solve_batch(problems)
-    multi = ref.solve_batch(problems, replace(ref.FAST, starts=3))  # 6 lanes of the width-8 batch
+    plain = replace(ref.FAST, homotopy=False)  # the detour starts alone (homotopy starts: test_nlp_vs_ipopt)
+    single = ref.solve_batch(problems, plain)
+    multi = ref.solve_batch(problems, replace(plain, starts=3))  # 6 lanes of the width-8 batch
     for p, one, best in zip(problems, single, multi):
         assert best.feasible or not one.feasible
         if one.feasible:
             assert best.cost <= one.cost * (1 + 1e-9)
         # the best start is the best of the three initial paths solved one by one
-        starts = ref.solve_batch([replace(p, id=f"{p.id}/{k}", init=multistart.detour_path(p, k)) for k in range(3)])
+        starts = ref.solve_batch([replace(p, id=f"{p.id}/{k}", init=multistart.detour_path(p, k)) for k in range(3)],
+                                 plain)
         feasible = [s for s in starts if s.feasible]
         assert best.cost == pytest.approx(min(s.cost for s in feasible), rel=1e-8)
         assert best.iterations == sum(s.iterations for s in starts)

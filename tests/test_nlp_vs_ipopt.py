@@ -159,3 +159,33 @@ def test_ipopt_starts_from_the_given_init():
     s2 = IpoptNLP(p, frozen).solve(init=other)
     np.testing.assert_allclose(s2.trajectory[1:], other, atol=1e-12)
     assert s2.status == "max_iter"
+
+
+def _gap_instance(pid: str, y_table: float, y_chair: float) -> NLPProblem:
+    """A straight path from (-2, 0) to the circle round (2, 0) that threads the 0.2-0.3 m gap between
+    a table and a chair (robot radius 0.1): the narrow basin, where the isometric potential
+    charges every step, against the wide ones round either disc."""
+    from lgpjax.nlp import Obstacle
+
+    return NLPProblem(pid, (-2.0, 0.0), 60, (Waypoint(60, (2.0, 0.0), 0.2),),
+                      (Obstacle((0.0, y_table), 0.45, name="table"), Obstacle((0.1, y_chair), 0.3, name="chair")))
+
+
+def test_homotopy_starts_leave_the_narrow_gap_like_the_best_ipopt_start():
+    from lgpjax.nlp import SolverOptions
+    from lgpjax.nlp.multistart import homotopy_paths
+
+    problems = [_gap_instance("gap-a", 0.6, -0.42), _gap_instance("gap-b", 0.5, -0.5)]
+    default = ref.solve_batch(problems)
+    for p, jax_s in zip(problems, default):
+        paths = homotopy_paths(p)
+        assert len(paths) == 2, p.id  # the straight path threads a gap: two more starts
+        straight, *round_ = solve_problems_ipopt([p] + [replace(p, init=x) for x in paths])
+        best = min(s.cost for s in round_ if s.feasible)
+        assert straight.feasible and straight.cost > 3 * best, (p.id, straight.cost, best)  # a real bad basin
+        assert jax_s.feasible and jax_s.max_violation <= DEFAULT_TOL
+        assert jax_s.cost <= 1.03 * best, (p.id, jax_s.cost, best)
+        assert jax_s.cost == pytest.approx(ref.cost(p, jax_s.trajectory), rel=1e-9)
+    # without the homotopy starts the JAX solver stays in the gap (what the starts are for)
+    narrow = ref.solve_batch(problems, replace(ref.FAST, homotopy=False))
+    assert any(s.cost > 3 * j.cost for s, j in zip(narrow, default))

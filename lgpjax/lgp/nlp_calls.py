@@ -50,6 +50,11 @@ class NLPSettings:
       devices: split every batch over the first this many devices of ``jax.devices()``
         (the GPUs of the host; CPU devices with
         ``XLA_FLAGS=--xla_force_host_platform_device_count=K``); None: one device, no mesh.
+      homotopy: the solver's homotopy starts (``SolverOptions.homotopy``): a candidate whose
+        initial path threads a gap between discs is also solved round them on both sides.
+      backend: ``jax`` (the batched solver) or ``ipopt`` (CasADi / IPOPT, one NLP after the
+        other, from the same initial path; the baseline of ``bench/eval.py``; ``starts`` and
+        ``homotopy`` are the JAX solver's and are ignored by it).
     """
 
     tol: float = 1e-3
@@ -60,6 +65,8 @@ class NLPSettings:
     retry_starts: int = 4
     reopt_starts: int = 1
     devices: int | None = None
+    homotopy: bool = True
+    backend: Literal["jax", "ipopt"] = "jax"
 
     def __post_init__(self) -> None:
         if not self.tol > 0:
@@ -75,6 +82,10 @@ class NLPSettings:
         if self.devices is not None and (not isinstance(self.devices, int) or isinstance(self.devices, bool)
                                          or self.devices < 1):
             raise ConfigError(f"nlp.devices must be an integer >= 1 or null, got {self.devices!r}")
+        if not isinstance(self.homotopy, bool):
+            raise ConfigError(f"nlp.homotopy must be true or false, got {self.homotopy!r}")
+        if self.backend not in ("jax", "ipopt"):
+            raise ConfigError(f"nlp.backend must be jax or ipopt, got {self.backend!r}")
 
 
 @functools.cache
@@ -104,7 +115,7 @@ def solver_options(settings: NLPSettings, starts: int = 1):
     """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations."""
     from lgpjax.nlp import SolverOptions
 
-    return SolverOptions(tol=settings.tol, dtype=settings.dtype, starts=starts)
+    return SolverOptions(tol=settings.tol, dtype=settings.dtype, starts=starts, homotopy=settings.homotopy)
 
 
 def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=None, *,
@@ -118,6 +129,10 @@ def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=No
     problems = list(problems)
     if not problems:
         return []
+    if settings.backend == "ipopt":
+        from lgpjax.nlp.ipopt import solve_problems_ipopt
+
+        return solve_problems_ipopt(problems, tol=settings.tol)
     return solve_problems(problems, solver_options(settings, starts),
                           bucket=bucket if settings.fixed_bucket else None,
                           batch_size=settings.batch_size, mesh=device_mesh(settings))

@@ -163,45 +163,92 @@ def soft_distance_soa(px: Array, py: Array, planes: DiscPlanes, gamma: Array, de
     return SoftDistance(d, gx, gy, hxx, hxy, hyy)
 
 
-def _disc_exponent(px: Array, py: Array, planes: DiscPlanes, gamma: Array, i: int):
-    """For disc ``i`` at points ``[..., S + 1]``: the offsets ``dx, dy`` from its centre, ``1 / ||.||``
-    (0 at the centre) and the log-sum-exp exponent ``z = -gamma (||.|| - reach)`` (``-inf`` where
-    the disc is absent)."""
-    cx, cy = planes.center(i)
+DISC_UNROLL = 2
+"""A disc group (static or moving) of at most this many slots is unrolled in the online passes;
+a larger one is folded by ``lax.scan`` over chunks of :data:`DISC_CHUNK` discs, so the compiled
+program and its compile time stay bounded in the disc count (time and memory grow linearly).
+Measured on 2 CPU cores (16 mixed problems, bucket (512, 8, 2), under load): folding the 8
+static slots in chunks of 2 compiled the initial state in 23.5 s against 41.8 s unrolled, and
+ran 32 Newton steps in 5.6 s against 6.1 s (``bench/results/nlp_disc_unroll_20261216.txt``)."""
+
+DISC_CHUNK = 2
+"""Discs per ``lax.scan`` iteration (unrolled inside the body) for disc groups above :data:`DISC_UNROLL`."""
+
+
+def _exponent(px: Array, py: Array, cx: Array, cy: Array, reach: Array, present: Array, gamma: Array):
+    """For one disc (centre ``cx, cy``: scalars or ``[S + 1]``) at points ``[..., S + 1]``: the offsets
+    ``dx, dy`` from its centre, ``1 / ||.||`` (0 at the centre) and the log-sum-exp exponent
+    ``z = -gamma (||.|| - reach)`` (``-inf`` where the disc is absent)."""
     dx, dy = px - cx, py - cy
     sq = dx * dx + dy * dy
     pos = sq > 0
     rs = jax.lax.rsqrt(jnp.where(pos, sq, 1.0))
     norm, inv = jnp.where(pos, sq * rs, 0.0), jnp.where(pos, rs, 0.0)
-    return dx, dy, inv, jnp.where(planes.present(i), -gamma * (norm - planes.reach[i]), -jnp.inf)
+    return dx, dy, inv, jnp.where(present, -gamma * (norm - reach), -jnp.inf)
+
+
+def fold_discs(px: Array, py: Array, planes: DiscPlanes, gamma: Array, carry, step):
+    """``carry = step(carry, dx, dy, inv, z)`` folded over every disc of ``planes`` (static, then moving).
+
+    The per-disc quantities are those of :func:`_exponent`. A group of at most
+    :data:`DISC_UNROLL` discs is unrolled (XLA fuses the whole pass); a larger one runs as a
+    ``lax.scan`` over chunks of :data:`DISC_CHUNK` discs (padding slots are absent discs,
+    ``z = -inf``, which ``step`` must treat as contributing nothing).
+    """
+    M = planes.static_cx.shape[0]
+    steps = planes.steps
+    groups = ((planes.static_cx, planes.static_cy, slice(0, M)),
+              (planes.moving_cx, planes.moving_cy, slice(M, planes.count)))
+    for cx, cy, part in groups:
+        reach, t_from, t_to, mask = planes.reach[part], planes.t_from[part], planes.t_to[part], planes.mask[part]
+        n = reach.shape[0]
+        if n == 0:
+            continue
+        if n <= DISC_UNROLL:
+            for i in range(n):
+                present = mask[i] & (t_from[i] <= steps) & (steps <= t_to[i])
+                carry = step(carry, *_exponent(px, py, cx[i], cy[i], reach[i], present, gamma))
+            continue
+        pad = (-n) % DISC_CHUNK
+        grow = lambda a: jnp.pad(a, [(0, pad)] + [(0, 0)] * (a.ndim - 1))  # noqa: E731
+        chunked = lambda a: grow(a).reshape((-1, DISC_CHUNK) + a.shape[1:])  # noqa: E731
+        xs = tuple(chunked(a) for a in (cx, cy, reach, t_from, t_to, mask))
+
+        def body(c, chunk):
+            ccx, ccy, creach, cfrom, cto, cmask = chunk
+            for j in range(DISC_CHUNK):
+                present = cmask[j] & (cfrom[j] <= steps) & (steps <= cto[j])
+                c = step(c, *_exponent(px, py, ccx[j], ccy[j], creach[j], present, gamma))
+            return c, None
+
+        carry, _ = jax.lax.scan(body, carry, xs)
+    return carry
 
 
 def soft_distance_online(px: Array, py: Array, planes: DiscPlanes, gamma: Array) -> SoftDistance:
     """:func:`soft_distance_soa` with derivatives in one pass over the discs (an online log-sum-exp).
 
-    The discs are unrolled; a running maximum ``m`` of ``z_i = -gamma d_i`` rescales the
-    running sums ``s = sum_i exp(z_i - m)``, ``sum_i exp(z_i - m) u_i``, ... by ``exp(m_old - m_new)``
-    whenever it grows, so every quantity is an elementwise function of ``[..., S + 1]``
-    planes (no reduction over the disc axis) and XLA fuses the whole pass. Same values as
-    :func:`soft_distance_soa` up to rounding.
+    The discs are folded one by one (:func:`fold_discs`); a running maximum ``m`` of
+    ``z_i = -gamma d_i`` rescales the running sums ``s = sum_i exp(z_i - m)``,
+    ``sum_i exp(z_i - m) u_i``, ... by ``exp(m_old - m_new)`` whenever it grows, so every
+    quantity is an elementwise function of ``[..., S + 1]`` planes (no reduction over the disc
+    axis) and XLA fuses the pass. Same values as :func:`soft_distance_soa` up to rounding.
     """
     zero = jnp.zeros(jnp.broadcast_shapes(px.shape, planes.steps.shape), px.dtype)
-    m = zero - jnp.inf
-    s = sx = sy = sxx = sxy = syy = swi = cxx = cxy = cyy = zero
-    for i in range(planes.count):
-        dx, dy, inv, z = _disc_exponent(px, py, planes, gamma, i)
+
+    def step(c, dx, dy, inv, z):
+        m, s, sx, sy, sxx, sxy, syy, swi, cxx, cxy, cyy = c
         m_new = jnp.maximum(m, z)
         shift = jnp.where(jnp.isfinite(m_new), m_new, 0.0)
         scale = jnp.exp(m - shift)  # 0 while nothing was present
         e = jnp.exp(z - shift)  # 0 for a disc not present
         ux, uy = dx * inv, dy * inv
         ex, ey, ei = e * ux, e * uy, e * inv
-        s = s * scale + e
-        sx, sy = sx * scale + ex, sy * scale + ey
-        sxx, sxy, syy = sxx * scale + ex * ux, sxy * scale + ex * uy, syy * scale + ey * uy
-        swi = swi * scale + ei
-        cxx, cxy, cyy = cxx * scale + ei * ux * ux, cxy * scale + ei * ux * uy, cyy * scale + ei * uy * uy
-        m = m_new
+        return (m_new, s * scale + e, sx * scale + ex, sy * scale + ey,
+                sxx * scale + ex * ux, sxy * scale + ex * uy, syy * scale + ey * uy, swi * scale + ei,
+                cxx * scale + ei * ux * ux, cxy * scale + ei * ux * uy, cyy * scale + ei * uy * uy)
+
+    m, s, sx, sy, sxx, sxy, syy, swi, cxx, cxy, cyy = fold_discs(px, py, planes, gamma, (zero - jnp.inf,) + (zero,) * 10, step)
     any_ = planes.any_present
     it = jnp.where(any_, 1.0 / jnp.where(any_, s, 1.0), 0.0)
     d = jnp.where(any_, -(jnp.where(any_, m, 0.0) + jnp.log(jnp.where(any_, s, 1.0))) / gamma, terms.FAR)
@@ -217,14 +264,14 @@ def soft_distance_value_online(px: Array, py: Array, planes: DiscPlanes, gamma: 
     ``s`` of :func:`soft_distance_online` (the same recurrences, so the same ``d``), without the
     derivative sums: what a line-search candidate needs."""
     zero = jnp.zeros(jnp.broadcast_shapes(px.shape, planes.steps.shape), px.dtype)
-    m = zero - jnp.inf
-    s = zero
-    for i in range(planes.count):
-        z = _disc_exponent(px, py, planes, gamma, i)[3]
+
+    def step(c, dx, dy, inv, z):
+        m, s = c
         m_new = jnp.maximum(m, z)
         shift = jnp.where(jnp.isfinite(m_new), m_new, 0.0)
-        s = s * jnp.exp(m - shift) + jnp.exp(z - shift)
-        m = m_new
+        return m_new, s * jnp.exp(m - shift) + jnp.exp(z - shift)
+
+    m, s = fold_discs(px, py, planes, gamma, (zero - jnp.inf, zero), step)
     any_ = planes.any_present
     return SoftDistance(jnp.where(any_, -(jnp.where(any_, m, 0.0) + jnp.log(jnp.where(any_, s, 1.0))) / gamma,
                                   terms.FAR))

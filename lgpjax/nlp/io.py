@@ -18,8 +18,9 @@ disc has ``center``, a moving one ``centers``, one per step ``0..T``; ``window``
 disc to the steps ``t_from..t_to``). The others take the defaults of
 :mod:`lgpjax.nlp.problem`, also each missing key of ``weights``. Every error (malformed
 JSON, a missing, unknown or duplicate key, a wrong type, a non-finite number, ``T``
-outside ``1..MAX_STEPS``, a step outside ``1..T``, a negative radius, ``init`` of the
-wrong shape, a duplicate id, an empty file) raises :class:`NLPInputError` naming the
+outside ``1..MAX_STEPS``, more than ``MAX_OBSTACLES`` discs, a coordinate or length outside
+``+-MAX_COORDINATE`` (1e6 m), a step outside ``1..T``, a negative radius, ``init`` of the
+wrong shape, a duplicate id, an empty file, a line longer than ``MAX_LINE_BYTES``) raises :class:`NLPInputError` naming the
 file, the line and the field.
 
 Output, one line per problem in input order, with the keys
@@ -36,7 +37,7 @@ import difflib
 import json
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -44,6 +45,8 @@ import numpy as np
 
 from lgpjax.errors import LgpjaxError
 from lgpjax.nlp.problem import (
+    MAX_COORDINATE,
+    MAX_OBSTACLES,
     MAX_STEPS,
     Multipliers,
     NLPProblem,
@@ -51,7 +54,13 @@ from lgpjax.nlp.problem import (
     Obstacle,
     Waypoint,
     Weights,
+    format_number,
 )
+
+MAX_LINE_BYTES = 32 * 2**20
+"""Longest input line accepted (32 MiB; a T = 450 problem with four moving discs takes about 80 kB).
+Lines are read with this limit, so a file without line breaks (``/dev/zero``) is refused after
+reading at most this much instead of filling memory."""
 
 
 class NLPInputError(LgpjaxError):
@@ -112,13 +121,22 @@ class _Line:
         except OverflowError:
             x = math.inf
         if not math.isfinite(x):
-            self.fail(field, f"must be a finite number, got {value!r}")
+            self.fail(field, f"must be a finite number, got {format_number(x) if isinstance(value, float) else 'a huge integer'}")
         return x
 
-    def bounded(self, value: Any, field: str, *, minimum: float, strict: bool = False) -> float:
+    def coordinate(self, value: Any, field: str) -> float:
+        x = self.number_(value, field)
+        if abs(x) > MAX_COORDINATE:
+            self.fail(field, f"must lie within +-{format_number(MAX_COORDINATE)} m, got {format_number(x)}")
+        return x
+
+    def bounded(self, value: Any, field: str, *, minimum: float, strict: bool = False,
+                maximum: float | None = None) -> float:
         x = self.number_(value, field)
         if x < minimum or (strict and x == minimum):
-            self.fail(field, f"must be {'>' if strict else '>='} {minimum:g}, got {x:g}")
+            self.fail(field, f"must be {'>' if strict else '>='} {minimum:g}, got {format_number(x)}")
+        if maximum is not None and x > maximum:
+            self.fail(field, f"must be <= {format_number(maximum)}, got {format_number(x)}")
         return x
 
     def integer(self, value: Any, field: str) -> int:
@@ -129,7 +147,7 @@ class _Line:
     def point(self, value: Any, field: str) -> tuple[float, float]:
         if not isinstance(value, list) or len(value) != 2:
             self.fail(field, f"must be a list [x, y] of two numbers, got {_describe(value)}")
-        return (self.number_(value[0], f"{field}[0]"), self.number_(value[1], f"{field}[1]"))
+        return (self.coordinate(value[0], f"{field}[0]"), self.coordinate(value[1], f"{field}[1]"))
 
     def object_(self, value: Any, field: str, known: Sequence[str], required: Sequence[str]) -> dict[str, Any]:
         if not isinstance(value, dict):
@@ -173,8 +191,9 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
         line.fail("T", f"must be in 1..{MAX_STEPS} (the size limit of one NLP), got {T}")
     x0 = line.point(obj["x0"], "x0")
     dt = line.bounded(obj.get("dt", _DEFAULTS.dt), "dt", minimum=0.0, strict=True)
-    robot_radius = line.bounded(obj.get("robot_radius", _DEFAULTS.robot_radius), "robot_radius", minimum=0.0)
-    margin = line.number_(obj.get("margin", _DEFAULTS.margin), "margin")
+    robot_radius = line.bounded(obj.get("robot_radius", _DEFAULTS.robot_radius), "robot_radius", minimum=0.0,
+                                maximum=MAX_COORDINATE)
+    margin = line.coordinate(obj.get("margin", _DEFAULTS.margin), "margin")
 
     raw_weights = obj.get("weights", {})
     line.object_(raw_weights, "weights", WEIGHT_KEYS, ())
@@ -205,18 +224,20 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
             if not t <= t_end <= T:
                 line.fail(f"{field}.t_end", f"must be in t..T = {t}..{T} (or null), got {t_end}")
         center = line.point(raw["center"], f"{field}.center")
-        radius = line.bounded(raw["radius"], f"{field}.radius", minimum=0.0)
+        radius = line.bounded(raw["radius"], f"{field}.radius", minimum=0.0, maximum=MAX_COORDINATE)
         waypoints.append(Waypoint(t, center, radius, t_end))
         last_step = t if t_end is None else t_end
 
     raw_obstacles = obj["obstacles"]
     if not isinstance(raw_obstacles, list):
         line.fail("obstacles", f"must be a list of obstacle objects, got {_describe(raw_obstacles)}")
+    if len(raw_obstacles) > MAX_OBSTACLES:
+        line.fail("obstacles", f"{len(raw_obstacles)} discs, more than the limit of {MAX_OBSTACLES} per problem")
     obstacles = []
     for i, raw in enumerate(raw_obstacles):
         field = f"obstacles[{i}]"
         line.object_(raw, field, OBSTACLE_KEYS, ("radius",))
-        radius = line.bounded(raw["radius"], f"{field}.radius", minimum=0.0)
+        radius = line.bounded(raw["radius"], f"{field}.radius", minimum=0.0, maximum=MAX_COORDINATE)
         window = raw.get("window")
         if window is not None:
             if not isinstance(window, list) or len(window) != 2:
@@ -280,11 +301,13 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
     )
 
 
-def parse_problems(lines: Iterable[str], source: str = "<input>") -> list[NLPProblem]:
-    """Parse JSONL ``lines`` (``source`` names the file in messages) into validated problems."""
-    problems: list[NLPProblem] = []
+def iter_parse_problems(lines: Iterable[tuple[int, str]], source: str = "<input>") -> Iterator[NLPProblem]:
+    """Parse numbered JSONL lines ``(number, text)`` one by one into validated problems (duplicate ids refused).
+
+    Only the ids seen so far are kept, so a file of any length is parsed in bounded memory.
+    """
     first_line_of: dict[str, int] = {}
-    for number, text in enumerate(lines, start=1):
+    for number, text in lines:
         if not text.strip():
             continue
         line = _Line(source, number)
@@ -300,30 +323,64 @@ def parse_problems(lines: Iterable[str], source: str = "<input>") -> list[NLPPro
         if problem.id in first_line_of:
             line.fail("id", f"duplicate id {problem.id!r} (first used on line {first_line_of[problem.id]})")
         first_line_of[problem.id] = number
-        problems.append(problem)
+        yield problem
+
+
+def parse_problems(lines: Iterable[str], source: str = "<input>") -> list[NLPProblem]:
+    """Parse JSONL ``lines`` (``source`` names the file in messages) into validated problems."""
+    problems = list(iter_parse_problems(enumerate(lines, start=1), source))
     if not problems:
         raise NLPInputError(f"{source}: no problems: the file is empty (expected one JSON object a line)")
     return problems
 
 
-def read_problems(path: str | os.PathLike[str]) -> list[NLPProblem]:
-    """Read and validate a JSONL problems file; raises :class:`NLPInputError` on any defect."""
-    source = os.fspath(path)
+def _read_lines(source: str, max_line_bytes: int) -> Iterator[tuple[int, str]]:
+    """``(number, text)`` of every line of ``source``, each read with the limit ``max_line_bytes``."""
     try:
-        with open(source, "rb") as handle:
-            data = handle.read()
+        handle = open(source, "rb")
     except FileNotFoundError:
         raise NLPInputError(f"{source}: no such file") from None
     except IsADirectoryError:
         raise NLPInputError(f"{source}: is a directory, expected a JSONL file") from None
     except OSError as error:
         raise NLPInputError(f"{source}: cannot read: {error.strerror}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as error:
-        number = data[: error.start].count(b"\n") + 1
-        raise NLPInputError(f"{source}:{number}: not UTF-8 text ({error.reason})") from None
-    return parse_problems(text.split("\n"), source)
+    with handle:
+        number = 0
+        while True:
+            try:
+                data = handle.readline(max_line_bytes + 1)
+            except IsADirectoryError:
+                raise NLPInputError(f"{source}: is a directory, expected a JSONL file") from None
+            except OSError as error:
+                raise NLPInputError(f"{source}: cannot read: {error.strerror}") from None
+            if not data:
+                return
+            number += 1
+            if len(data) > max_line_bytes and not data.endswith(b"\n"):
+                raise NLPInputError(f"{source}:{number}: line longer than the limit of "
+                                    f"{max_line_bytes // 2**20} MiB (MAX_LINE_BYTES): not a problems file?")
+            try:
+                text = data.decode("utf-8")
+            except UnicodeDecodeError as error:
+                raise NLPInputError(f"{source}:{number}: not UTF-8 text ({error.reason})") from None
+            yield number, text
+
+
+def iter_problems(path: str | os.PathLike[str], max_line_bytes: int = MAX_LINE_BYTES) -> Iterator[NLPProblem]:
+    """The validated problems of a JSONL file, one at a time (bounded memory); raises :class:`NLPInputError`
+    on the first defect, and on a file that holds no problem (once it is exhausted)."""
+    source = os.fspath(path)
+    empty = True
+    for problem in iter_parse_problems(_read_lines(source, max_line_bytes), source):
+        empty = False
+        yield problem
+    if empty:
+        raise NLPInputError(f"{source}: no problems: the file is empty (expected one JSON object a line)")
+
+
+def read_problems(path: str | os.PathLike[str], max_line_bytes: int = MAX_LINE_BYTES) -> list[NLPProblem]:
+    """Read and validate a JSONL problems file; raises :class:`NLPInputError` on any defect."""
+    return list(iter_problems(path, max_line_bytes))
 
 
 # -- output --------------------------------------------------------------------------------------
@@ -435,7 +492,9 @@ __all__ = [
     "SOLUTION_KEYS",
     "WAYPOINT_KEYS",
     "WEIGHT_KEYS",
+    "MAX_LINE_BYTES",
     "check_output_path",
+    "iter_problems",
     "parse_problems",
     "problem_to_json",
     "read_problems",

@@ -8,6 +8,18 @@ chord ``x_a -> x_b`` and ``A_k = +-c_k ||x_b - x_a||`` (a seeded random side per
 ``c_k`` cycling through 0.3, 0.6, 0.15), so the starts lie in different homotopy classes
 around the discs. The bump vanishes at ``a`` and ``b``: waypoint steps keep their point.
 Deterministic: the sides come from ``numpy.random.default_rng([k, crc32(problem.id)])``.
+
+Homotopy starts (:func:`homotopy_paths`, ``SolverOptions.homotopy``): where a free stretch of
+the initial path threads a gap, passing static discs (discs without motion, in their window
+or not) on both sides of its chord closer than ``reach + HOMOTOPY_BAND``
+(``reach = r + rho + margin``), the straight path leaves the solver in the basin it starts in, often a narrow gap between two discs where the isometric
+potential charges every step. Two more starts then go round all those discs of each such
+stretch on the left and on the right of its chord ``x_a -> x_b``: the path is pushed
+sideways by ``A sin(pi (s - a) / (b - a)) n`` with ``A`` the smallest offset that clears every
+such disc on that side by ``HOMOTOPY_BAND`` at its position along the chord (a disc at
+fraction ``u`` of the chord, lateral offset ``c`` and reach ``R`` needs
+``A sin(pi u) >= c + R + band`` on the left). A problem whose stretches thread no gap gets no
+extra start (on the mixed benchmark problems about one in five gets two).
 """
 
 from __future__ import annotations
@@ -22,6 +34,13 @@ from lgpjax.nlp.init_path import initial_path
 from lgpjax.nlp.problem import NLPProblem
 
 _AMPLITUDES = (0.3, 0.6, 0.15)
+
+HOMOTOPY_BAND = 0.15
+"""Clearance band (m) beyond a disc's reach within which a straight stretch counts as passing it,
+and the clearance a homotopy start keeps from it (about the length over which the isometric
+potential ``exp(-alpha d)`` falls by e at ``alpha = 7``)."""
+
+_MIN_SINE = 0.2  # discs within the first / last tenth of a stretch are cleared as if at sin = 0.2
 
 
 def _constrained_steps(problem: NLPProblem) -> np.ndarray:
@@ -56,13 +75,67 @@ def detour_path(problem: NLPProblem, k: int) -> np.ndarray:
     return out[1:]
 
 
-def expand_starts(problems: Sequence[NLPProblem], starts: int) -> tuple[list[NLPProblem], list[int]]:
-    """``(expanded, owner)``: each problem repeated ``starts`` times with start ``k``'s path; ``owner[j]`` = its index."""
-    if starts == 1:
+def homotopy_paths(problem: NLPProblem) -> list[np.ndarray]:
+    """The homotopy starts of ``problem`` (module docstring): ``[]`` when no free stretch of its
+    initial path threads a gap between static discs, else the two paths ``[T, 2]`` going round
+    the discs of each such stretch on the left and on the right."""
+    base = np.asarray(initial_path(problem) if problem.init is None else problem.init, dtype=np.float64)
+    static = [o for o in problem.obstacles if o.centers is None]
+    if not static:
+        return []
+    centers = np.array([o.center for o in static], dtype=np.float64)
+    reach = np.array([o.radius for o in static]) + problem.robot_radius + problem.margin
+    windows = np.array([(0, problem.T) if o.window is None else o.window for o in static], dtype=np.int64)
+    full = np.vstack([np.asarray(problem.x0, np.float64)[None], base])  # steps 0..T
+    anchors = np.unique(np.concatenate([[0], _constrained_steps(problem), [problem.T]]))
+    bumps = []  # (a, b, normal, left amplitude, right amplitude)
+    for a, b in zip(anchors[:-1], anchors[1:]):
+        if b - a < 2:
+            continue
+        chord = full[b] - full[a]
+        length = float(np.hypot(*chord))
+        if length < 1e-9:
+            continue
+        along_unit = chord / length
+        normal = np.array([-along_unit[1], along_unit[0]])
+        rel = centers - full[a]
+        u = rel @ along_unit / length  # fraction along the chord
+        c = rel @ normal  # lateral offset, > 0 on the left
+        present = (windows[:, 0] <= b) & (windows[:, 1] >= a)
+        clear = reach + HOMOTOPY_BAND
+        ends_free = (np.hypot(*(centers - full[a]).T) > clear) & (np.hypot(*(centers - full[b]).T) > clear)
+        near = present & ends_free & (u > 0.0) & (u < 1.0) & (np.abs(c) < clear)
+        if not (np.any(near & (c > 0)) and np.any(near & (c <= 0))):
+            continue  # no gap: discs (if any) on one side only
+        sine = np.maximum(np.sin(np.pi * u[near]), _MIN_SINE)
+        left = float(np.max((c[near] + reach[near] + HOMOTOPY_BAND) / sine))
+        right = float(np.min((c[near] - reach[near] - HOMOTOPY_BAND) / sine))
+        bumps.append((a, b, normal, max(left, 0.0), min(right, 0.0)))
+    if not bumps:
+        return []
+    paths = []
+    for side in (3, 4):
+        out = full.copy()
+        for a, b, normal, *amplitudes in bumps:
+            s = np.arange(a + 1, b)
+            out[s] += (amplitudes[side - 3] * np.sin(np.pi * (s - a) / (b - a)))[:, None] * normal
+        paths.append(out[1:])
+    return paths
+
+
+def expand_starts(problems: Sequence[NLPProblem], starts: int,
+                  homotopy: bool = False) -> tuple[list[NLPProblem], list[int]]:
+    """``(expanded, owner)``: each problem repeated ``starts`` times with start ``k``'s path, and with
+    ``homotopy`` followed by its :func:`homotopy_paths`; ``owner[j]`` = the index of its problem."""
+    if starts == 1 and not homotopy:
         return list(problems), list(range(len(problems)))
     expanded, owner = [], []
     for i, p in enumerate(problems):
         for k in range(starts):
             expanded.append(p if k == 0 else replace(p, init=detour_path(p, k)))
             owner.append(i)
+        if homotopy:
+            for path in homotopy_paths(p):
+                expanded.append(replace(p, init=path))
+                owner.append(i)
     return expanded, owner

@@ -87,6 +87,10 @@ class SolverOptions:
       starts: multi-start: every problem is solved from this many initialisations in the
         same batch (the given / default path and ``starts - 1`` detours,
         :mod:`lgpjax.nlp.multistart`) and the best feasible result is kept.
+      homotopy: a problem whose initial path passes a static disc gets two more starts in the
+        same batch, round those discs on the left and on the right
+        (:func:`lgpjax.nlp.multistart.homotopy_paths`); the best feasible result is kept.
+        Host side only (it changes the batch, not the compiled solver).
 
     Attributes (traced: a change reuses the compiled solver):
       tol: feasibility tolerance on ``max_violation`` (m).
@@ -119,6 +123,7 @@ class SolverOptions:
     step_multiple: int = 64
     chunk_iterations: int | None = 32
     starts: int = 1
+    homotopy: bool = True
     tol: float = DEFAULT_TOL
     violation_target: float = 0.1
     mu_init: float = 1e4
@@ -138,6 +143,8 @@ class SolverOptions:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise bad(name, value, "an integer >= 1")
+        if not isinstance(self.homotopy, bool):
+            raise bad("homotopy", self.homotopy, "True or False")
         if self.chunk_iterations is not None and (
             not isinstance(self.chunk_iterations, int) or isinstance(self.chunk_iterations, bool)
             or self.chunk_iterations < 1

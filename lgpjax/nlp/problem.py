@@ -39,7 +39,20 @@ moving disc; 20,000 steps (2,000 s at 10 Hz, twenty times the planner's 1,000-st
 keep one problem below about 10 MB, so a size typo fails here instead of in an allocation."""
 
 MAX_OBSTACLES = 4096
-"""Largest number of discs in one problem (every Newton step touches each disc at every step)."""
+"""Largest number of discs in one problem. Every Newton step touches each disc at every step, so
+time and memory grow linearly in the disc count (the solver folds large disc sets in chunks,
+:func:`lgpjax.nlp.derivatives.fold_discs`); one problem of T = 70 with 4096 discs solves on a
+2-core CPU in bounded memory (``bench/results/nlp_discs_*.json``)."""
+
+MAX_COORDINATE = 1.0e6
+"""Largest magnitude (m) of a coordinate (start, centres, initial path) or length (radii, margin)
+accepted: a room-scale NLP lives within metres, and beyond 1e6 m squared distances in float32 and
+the exponentials of the obstacle potential lose every digit."""
+
+
+def format_number(x: float) -> str:
+    """``x`` in at most 4 significant digits (``1.235e+308``, ``0.05``): numbers in messages stay short."""
+    return f"{float(x):.4g}"
 
 
 class ProblemError(LgpjaxError):
@@ -207,14 +220,29 @@ class NLPSolution:
 # --- validation (host side, before any allocation or tracing) ----------------------------------
 
 
-def _finite(value, what: str, pid: str) -> None:
-    if not np.all(np.isfinite(np.asarray(value, dtype=float))):
-        raise ProblemError(f"problem {pid!r}: {what} must be finite, got {value!r}")
+def _first_bad(values: np.ndarray, bad: np.ndarray) -> str:
+    """``values[i] = v`` for the first index where ``bad`` holds (compact, for messages)."""
+    index = np.unravel_index(int(np.argmax(bad)), bad.shape) if values.ndim else ()
+    at = "" if not index else "[" + ", ".join(str(int(i)) for i in index) + "]"
+    return f"{at} = {format_number(values[index])}" if at else format_number(values)
+
+
+def _finite(value, what: str, pid: str, *, limit: float | None = MAX_COORDINATE) -> None:
+    """``value`` (a number or an array) finite, and with ``limit`` within ``[-limit, limit]``."""
+    values = np.asarray(value, dtype=float)
+    bad = ~np.isfinite(values)
+    if np.any(bad):
+        raise ProblemError(f"problem {pid!r}: {what} must be finite, got {what}{_first_bad(values, bad)}")
+    if limit is not None:
+        bad = np.abs(values) > limit
+        if np.any(bad):
+            raise ProblemError(f"problem {pid!r}: {what} must lie within +-{format_number(limit)} m, "
+                               f"got {what}{_first_bad(values, bad)}")
 
 
 def _point(value, what: str, pid: str) -> None:
     if np.shape(value) != (2,):
-        raise ProblemError(f"problem {pid!r}: {what} must be [x, y], got {value!r}")
+        raise ProblemError(f"problem {pid!r}: {what} must be [x, y], got an array of shape {list(np.shape(value))}")
     _finite(value, what, pid)
 
 
@@ -235,7 +263,8 @@ def validate_problem(p: NLPProblem) -> None:
     _point(p.x0, "x0", pid)
     if p.x_prev is not None:
         _point(p.x_prev, "x_prev", pid)
-    for name in ("dt", "robot_radius", "margin"):
+    _finite(p.dt, "dt", pid, limit=None)
+    for name in ("robot_radius", "margin"):
         _finite(getattr(p, name), name, pid)
     if p.dt <= 0:
         raise ProblemError(f"problem {pid!r}: dt must be > 0, got {p.dt}")
@@ -244,7 +273,7 @@ def validate_problem(p: NLPProblem) -> None:
     w = p.weights
     for name in ("acceleration", "velocity", "obstacle", "alpha", "gamma"):
         value = getattr(w, name)
-        _finite(value, f"weights.{name}", pid)
+        _finite(value, f"weights.{name}", pid, limit=None)
         if value < 0 or (name == "gamma" and value <= 0):
             raise ProblemError(f"problem {pid!r}: weights.{name} must be {'> 0' if name == 'gamma' else '>= 0'}, got {value}")
     if w.acceleration <= 0 and w.velocity <= 0:
@@ -311,7 +340,7 @@ def validate_problem(p: NLPProblem) -> None:
                 raise ProblemError(
                     f"problem {pid!r}: init_multipliers.{name} must have shape [T] = [{p.T}], got {list(values.shape)}"
                 )
-            _finite(values, f"init_multipliers.{name}", pid)
+            _finite(values, f"init_multipliers.{name}", pid, limit=None)
         if np.any(np.asarray(p.init_multipliers.inequality) < 0):
             raise ProblemError(f"problem {pid!r}: init_multipliers.inequality must be >= 0")
 
@@ -334,7 +363,7 @@ def problem_warnings(p: NLPProblem) -> tuple[str, ...]:
             if gap < p.margin:
                 label = f" ({ob.name})" if ob.name else ""
                 notes.append(
-                    f"x0 lies inside obstacles[{i}]{label} at step {t} (clearance {gap:.3f} m < margin {p.margin:g} m): "
+                    f"x0 lies inside obstacles[{i}]{label} at step {t} (clearance {format_number(gap)} m < margin {format_number(p.margin)} m): "
                     "the trajectory starts in collision"
                 )
                 break

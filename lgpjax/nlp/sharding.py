@@ -58,3 +58,18 @@ def padded_width(n: int, mesh=None) -> int:
 
     d = 1 if mesh is None else int(mesh.devices.size)
     return d * pow2_at_least(-(-n // d))
+
+
+WIDTH_STEP = 8
+"""Batch widths above this are rounded up to a multiple of it (below, to a power of two): a batch of
+64 problems and 26 homotopy starts runs 96 lanes, not 128 (a padding lane costs a full lane)."""
+
+
+def batch_width(n: int, mesh=None) -> int:
+    """The first width of a solve of ``n`` problems: a power of two up to :data:`WIDTH_STEP`, above it
+    the next multiple of :data:`WIDTH_STEP` (per device, times the device count with a mesh)."""
+    d = 1 if mesh is None else int(mesh.devices.size)
+    per = -(-n // d)
+    if per <= WIDTH_STEP:
+        return padded_width(n, mesh)
+    return d * WIDTH_STEP * -(-per // WIDTH_STEP)

@@ -53,8 +53,8 @@ from lgpjax.nlp.newton import (
     per_problem,
 )
 from lgpjax.nlp.options import SolverOptions, SolverParams, SolverStatic
-from lgpjax.nlp.problem import Multipliers, NLPProblem, NLPSolution, problem_warnings
-from lgpjax.nlp.sharding import padded_width, shard
+from lgpjax.nlp.problem import Multipliers, NLPProblem, NLPSolution, problem_warnings, validate_problem
+from lgpjax.nlp.sharding import batch_width, padded_width, shard
 
 Array = jax.Array
 
@@ -304,13 +304,14 @@ def solve_problems(
 
     Args:
       problems: the NLPs.
-      options: solver configuration (``options.starts > 1``: multi-start, the best
-        feasible of the starts is returned, its ``iterations`` summed over the starts).
+      options: solver configuration (``options.starts > 1`` or ``options.homotopy``: multi-start,
+        the best feasible of the starts is returned, its ``iterations`` summed over the starts).
       bucket: padded sizes for the batch (default: :func:`lgpjax.nlp.batch.bucket_for`
         of the problems). Fixing it (and ``batch_size``) for a whole run compiles the
         solver once.
-      batch_size: padded batch width (default: the next power of two of the number of
-        problems times ``starts``, times the device count with a mesh); must hold them all.
+      batch_size: padded batch width (default: :func:`lgpjax.nlp.sharding.batch_width` of the number
+        of problems and their starts); must hold the problems
+        times ``starts``; the homotopy starts beyond it run in further calls of the same width.
       mesh: optional device mesh to split the batch over (:mod:`lgpjax.nlp.sharding`).
 
     Returns:
@@ -322,14 +323,22 @@ def solve_problems(
         return []
     enable_compile_cache()
     start = time.perf_counter()
-    expanded, owner = expand_starts(problems, options.starts)
+    for p in problems:
+        validate_problem(p)  # before the starts are derived from them
+    expanded, owner = expand_starts(problems, options.starts, options.homotopy)
     bucket = bucket_for(expanded, options.step_multiple) if bucket is None else bucket
     n = len(expanded)
-    width = padded_width(n, mesh) if batch_size is None else int(batch_size)
-    if width < n:
-        raise ConfigError(f"batch_size={batch_size} cannot hold {n} problems ({len(problems)} x {options.starts} starts)")
-    batch = take(build_batch(expanded, bucket), np.concatenate([np.arange(n), np.zeros(width - n, int)]))
-    out = jax.device_get(solve(batch, options, mesh=mesh))
+    width = batch_width(n, mesh) if batch_size is None else int(batch_size)
+    if width < len(problems) * options.starts:
+        raise ConfigError(f"batch_size={batch_size} cannot hold {len(problems) * options.starts} problems "
+                          f"({len(problems)} x {options.starts} starts)")
+    host = build_batch(expanded, bucket)
+    parts = []
+    for lo in range(0, n, width):  # a fixed width too narrow for the homotopy starts: several calls of it
+        index = np.arange(lo, min(lo + width, n))
+        batch = take(host, np.concatenate([index, np.zeros(width - index.size, int)]))
+        parts.append(jax.device_get(solve(batch, options, mesh=mesh)))
+    out = jax.tree.map(lambda *a: np.concatenate(a), *parts) if len(parts) > 1 else parts[0]
     elapsed = (time.perf_counter() - start) / len(problems)
     results: list[NLPSolution | None] = [None] * len(problems)
     iterations = [0] * len(problems)
