@@ -256,3 +256,22 @@ def test_nlp_example_still_works_from_the_planner_package(tmp_path, capsys):
     out = tmp_path / "e.jsonl"
     assert main(["nlp", "example", "--out", str(out), "--n", "2", "--seed", "1"]) == 0
     assert [problem_to_json(p) for p in iter_problems(out)] == [problem_to_json(p) for p in example_problems(2, seed=1)]
+
+
+# -- the planner's IPOPT backend (the third baseline of bench/eval.py) -----------------------------
+
+
+def test_the_planner_ipopt_backend_solves_one_by_one_like_ipopt():
+    from lgpjax.errors import ConfigError
+    from lgpjax.lgp.nlp_calls import NLPSettings, solve_batch
+    from lgpjax.nlp.ipopt import solve_problems_ipopt
+
+    problems = list(ref.skeleton_instances()[:2])
+    got = solve_batch(problems, NLPSettings(backend="ipopt"), starts=4)
+    want = solve_problems_ipopt(problems)
+    assert [s.id for s in got] == [p.id for p in problems]
+    for g, w, p in zip(got, want, problems):
+        assert g.feasible == w.feasible and g.cost == pytest.approx(w.cost, rel=1e-9)
+        assert g.cost == pytest.approx(ref.cost(p, g.trajectory), rel=1e-9)
+    with pytest.raises(ConfigError, match="nlp.backend must be jax or ipopt"):
+        NLPSettings(backend="gurobi")

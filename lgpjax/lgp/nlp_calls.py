@@ -6,7 +6,8 @@ from :func:`run_bucket`) and the sharding of the batch axis over devices
 (``NLPSettings.devices``) live here and nowhere else.
 
 Shapes: the solver pads every problem of a call to one bucket (horizon, waypoint and
-disc counts) and the batch to a power of two; each distinct padded shape compiles once.
+disc counts) and the batch to a power of two (a multiple of 8 above 8 problems, the solver's
+:func:`lgpjax.nlp.sharding.batch_width`); each distinct padded shape compiles once.
 With ``fixed_bucket`` the run's bucket is passed, so a whole run compiles one shape per
 batch size (a power of two, times the device count when sharded).
 
