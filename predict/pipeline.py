@@ -25,8 +25,8 @@ import numpy as np
 
 from lgpjax.data.cache import resolve_data_dir
 from lgpjax.data.loader import dataset_files, load_dataset
-from lgpjax.fileio import atomic_write_json, check_output_path, make_output_dir
 from lgpjax.data.segments import find_segments
+from lgpjax.fileio import atomic_write_json, check_output_path, make_output_dir
 from predict.config import PredictConfig
 from predict.data import WindowCollector
 from predict.errors import PredictError

@@ -10,7 +10,9 @@ the same batches as an uninterrupted one.
 Optimiser: ``clip_by_global_norm(grad_clip)`` then Adam with a linear warm-up and a cosine decay
 to 10 % of ``learning_rate`` over ``steps``. A checkpoint is written every ``checkpoint_every``
 steps and at the end (``predict.checkpoint``); an existing checkpoint of the same network and
-settings is resumed (or returned as is when it has all its steps).
+settings is resumed (or returned as is when it has all its steps). Before every checkpoint (and
+every 50 steps) the losses since the last check and the parameters are checked finite: a diverged
+run stops with a :class:`~predict.errors.PredictError` and the last good checkpoint stays on disk.
 """
 
 from __future__ import annotations
