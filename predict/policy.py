@@ -79,11 +79,6 @@ def recording_demonstrations(recording: Recording, task: str) -> list[Demonstrat
     return demos
 
 
-def collect_demonstrations(dataset: Mapping[str, Recording], task: str) -> list[Demonstration]:
-    """:func:`recording_demonstrations` over every recording of ``dataset``."""
-    return [d for name in dataset for d in recording_demonstrations(dataset[name], task)]
-
-
 def demo_states(mdp: TaskMDP, actions: Sequence[str], horizon: int) -> np.ndarray:
     """``int [H]``: the states ``s_0 .. s_{H-1}`` of ``actions`` from the start state, padded by staying.
 

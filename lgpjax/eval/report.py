@@ -2,9 +2,10 @@
 
 Figures (matplotlib, Agg backend), in ``DIR/figures/``:
 
-* ``time_vs_skeleton_length.png``: per search (a planning moment that ranked and solved
-  candidates), the total time (ranking share + solves) and the NLPs solved until the
-  first feasible one, against the skeleton length;
+* ``planning_moments.png``: per planning moment (a step at which runs ranked, solved or
+  re-solved NLPs; in lockstep one moment holds every run of the step), the NLPs solved
+  and the wall time of its NLP calls; per search, the NLPs solved until the first
+  feasible one against the skeleton length (:func:`figure_planning_moments`);
 * ``time_vs_progress.png``: per planning moment of the re-planning modes (searches and
   re-solves), the time and the remaining skeleton length against task progress
   (step / completion step of its run);
@@ -14,8 +15,9 @@ Figures (matplotlib, Agg backend), in ``DIR/figures/``:
 * ``prediction_paths.png`` (Experiment B): per evaluated segment, the actual human's path,
   the predicted paths of every seed and the robot's path of one run;
 
-and ``DIR/animation.gif``: the same segment over time, robot, human and objects moving
-(and the predicted human beside the real one, a dashed magenta circle).
+``DIR/animation.gif``: the same segment over time, robot, human and objects moving
+(and the predicted human beside the real one, a dashed magenta circle); and
+``DIR/index.html``, the interactive page of every run (:mod:`lgpjax.eval.viewer`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lgpjax.data.plot import draw_room, room_from_record
 from lgpjax.eval.config import ExperimentConfig
 from lgpjax.eval.metrics import PAPER_EXPERIMENT_A, PAPER_EXPERIMENT_B, segment_key
 from lgpjax.fileio import atomic_write_bytes, atomic_write_text, make_output_dir
@@ -84,18 +87,7 @@ def example_index(records: Sequence[dict], keys: list[tuple], modes: Sequence[st
 
 
 def _draw_scene(ax, scene: dict) -> None:
-    from matplotlib.patches import Circle
-
-    for loc in scene["locations"]:
-        c = loc["center"]
-        ax.add_patch(Circle(c, loc["obstacle_radius"], color="0.75", zorder=1))
-        ax.add_patch(Circle(c, loc["area_radius"], fill=False, ls="--", lw=0.6, color="0.5", zorder=1))
-        ax.add_patch(Circle(c, loc["limit_radius"], fill=False, ls=":", lw=0.8, color="0.3", zorder=1))
-        ax.text(c[0], c[1], loc["name"], ha="center", va="center", fontsize=7, zorder=2)
-    names = {loc["name"] for loc in scene["locations"]}
-    for ob in scene["obstacles"]:
-        if ob["name"] not in names:
-            ax.add_patch(Circle(ob["center"], ob["radius"], color="0.6", zorder=1))
+    draw_room(ax, room_from_record(scene), footprints=False)
     ax.set_aspect("equal")
     ax.set_xlim(-3.5, 3.5)
     ax.set_ylim(-3.5, 3.5)
@@ -168,27 +160,60 @@ def figure_prediction_paths(records: Sequence[dict], mode: str, path: Path) -> N
     plt.close(fig)
 
 
-def figure_time_vs_length(records: Sequence[dict], modes: Sequence[str], path: Path) -> None:
-    """Total time and NLPs solved per search against the skeleton length."""
-    plt = _pyplot()
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    for mode in modes:
-        events = [e for r in records if r["mode"] == mode for e in r["nlp"] if e["kind"] == "search"]
-        if not events:
+def planning_moments(records: Sequence[dict], mode: str, batched: bool) -> np.ndarray:
+    """``[m, 3]``: per planning moment of ``mode``, its step, the NLPs solved and the wall time of its NLP work.
+
+    A planning moment is a step at which runs ranked, solved or re-solved NLPs: with
+    ``batched`` (lockstep) the runs of one step share the moment, otherwise every run has
+    its own. A run's event time is its share of each batched call (batch wall time / batch
+    size, times its problems), so the shares of a moment sum to the wall time of its
+    ranking and solver calls; the NLPs solved sum likewise (ranked candidates not counted).
+    """
+    moments: dict[tuple, list[float]] = {}
+    for r in records:
+        if r["mode"] != mode:
             continue
-        x = np.array([e["skeleton_length"] for e in events], float)
-        jitter = (np.random.default_rng(0).random(len(x)) - 0.5) * 0.4
-        c = mode_color(mode, modes)
-        a.scatter(x + jitter, [e["seconds"] for e in events], s=9, color=c, alpha=0.6, label=mode)
-        b.scatter(x + jitter, [e["nlps_solved"] for e in events], s=9, color=c, alpha=0.6, label=mode)
-    a.set_xlabel("skeleton length (actions)")
-    a.set_ylabel("total time per search (s, batch share)")
-    a.set_yscale("log")
-    b.set_xlabel("skeleton length (actions)")
-    b.set_ylabel("NLPs solved until feasible")
-    for ax in (a, b):
+        for e in r.get("nlp") or []:
+            key = (e["step"],) if batched else (segment_key(r), e["step"])
+            m = moments.setdefault(key, [float(e["step"]), 0.0, 0.0])
+            m[1] += e.get("nlps_solved", 0)
+            m[2] += e.get("seconds", 0.0)
+    return np.asarray(sorted(moments.values()), float).reshape(-1, 3)
+
+
+def figure_planning_moments(records: Sequence[dict], modes: Sequence[str], path: Path, batched: bool = True) -> None:
+    """NLPs and wall time per planning moment, and NLPs solved per search against the skeleton length.
+
+    Left: NLPs solved at each planning moment against its step; middle: the moment's NLP
+    wall time against the NLPs it solved (:func:`planning_moments`); right: per search
+    of a run, the NLPs solved until the first feasible one against the skeleton length.
+    """
+    plt = _pyplot()
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(14, 4))
+    for mode in modes:
+        color = mode_color(mode, modes)
+        moments = planning_moments(records, mode, batched)
+        if len(moments):
+            a.scatter(moments[:, 0] / 10.0, moments[:, 1], s=10, color=color, alpha=0.6, label=mode)
+            b.scatter(moments[:, 1], moments[:, 2], s=10, color=color, alpha=0.6, label=mode)
+        events = [e for r in records if r["mode"] == mode for e in r["nlp"] if e["kind"] == "search"]
+        if events:
+            x = np.array([e["skeleton_length"] for e in events], float)
+            jitter = (np.random.default_rng(0).random(len(x)) - 0.5) * 0.4
+            c.scatter(x + jitter, [e["nlps_solved"] for e in events], s=9, color=color, alpha=0.6, label=mode)
+    who = "a moment: all runs of a mode at one step, in lockstep" if batched else "a moment: one run's step"
+    fig.suptitle(f"planning moments ({who}) and searches", fontsize=10)
+    a.set_xlabel("planning moment (s into the runs)")
+    a.set_ylabel("NLPs solved at the moment")
+    b.set_xlabel("NLPs solved at the moment")
+    b.set_ylabel("NLP wall time of the moment (s, compiles incl.)")
+    b.set_yscale("log")
+    c.set_xlabel("skeleton length (actions)")
+    c.set_ylabel("NLPs solved per search until feasible")
+    for ax in (a, b, c):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     _save(fig, path)
     plt.close(fig)
 
@@ -272,14 +297,24 @@ def animation_gif(record: dict, path: Path, stride: int, fps: int) -> None:
         predicted_disc.center = predicted[k] if k < len(predicted) else (np.nan, np.nan)
         for o, track in objects.items():
             markers[o].set_data([track[k, 0]], [track[k, 1]])
-        title.set_text(f"{record['task']} {record['mode']}  t = {k / 10:.1f} s"
+        title.set_text(f"{record['task']} {record['mode']}  t = {k * record.get('dt', 0.1):.1f} s"
                        + ("\n(red: actual human, dashed magenta: predicted)" if predicted.size else ""))
         return [trail, robot_disc, human_disc, predicted_disc, title, *markers.values()]
 
     animation = FuncAnimation(fig, draw, frames=frames, blit=False)
-    tmp = path.with_name(f".{path.name}.partial.gif")
+    import os
+    import tempfile
+
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial.gif", dir=path.parent)  # a unique name
+    os.close(fd)
+    tmp = Path(name)
     try:
-        animation.save(tmp, writer=PillowWriter(fps=fps), dpi=70)
+        try:
+            animation.save(tmp, writer=PillowWriter(fps=fps), dpi=70)
+        except OSError as error:
+            from lgpjax.fileio import OutputPathError
+
+            raise OutputPathError(f"{tmp}: cannot be written ({error.strerror or error})") from None
         atomic_write_bytes(path, tmp.read_bytes())
     finally:
         tmp.unlink(missing_ok=True)
@@ -315,8 +350,17 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
             if predicted else "")
     lines = [f"# {config.name}", "",
              (f"{summary['n_segments']} segments{runs}; device: {summary['device']}; wall time "
-              f"{summary['wall_s']:.1f} s ({how})."), "",
-             head, sep]
+              f"{summary['wall_s']:.1f} s ({how})."), ""]
+    if predicted:
+        lines += [world_label(config), ""]
+        split = summary.get("prediction_split") or {}
+        if split:
+            trained = "held out from" if split["segments"] == "held_out" else "not necessarily held out from"
+            lines += [f"Segments of {', '.join(split['recordings'])} (participants {', '.join(split['participants'])}; "
+                      f"`prediction.segments: {split['segments']}`), {trained} the predictor's training: its networks "
+                      f"and its task policy were fitted without the test participants "
+                      f"({', '.join(split['predictor_test_participants'])}).", ""]
+    lines += [head, sep]
     for label, key, digits, percent in rows:
         cells = []
         for m in modes:
@@ -327,8 +371,10 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     loose = [("success rate", "success_rate", 3, True), ("task time reduction", "task_time_reduction", 3, False),
              ("path ratio", "path_ratio", 3, False), ("replans", "replans", 2, False)]
-    lines += ["", "Counted as the reference implementation does, without the clearance check against the true human "
-              "(a run whose only fault was a collision counts as a success):", "", head, sep]
+    loose_title = ("Ignoring collisions (a run whose only fault was a collision counts as a success):" if predicted
+                   else "Counted as the reference implementation does, without the clearance check against the true "
+                        "human (a run whose only fault was a collision counts as a success):")
+    lines += ["", loose_title, "", head, sep]
     for label, key, digits, percent in loose:
         cells = []
         for m in modes:
@@ -336,6 +382,21 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
                 cells.append(_fmt(paper[m].get(key), digits, percent))
             cells.append(_fmt(summary["modes"][m]["ignoring_collisions"][key], digits, percent))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "Interference with the true human per mode (min clearance and steps within 0.5 m: mean ± std over "
+              "the runs; collisions split at the end of the robot's last action):", "",
+              "| mode | min clearance to the human (m) | lowest (m) | steps within 0.5 m | runs with a collision "
+              "during the robot's task | after it | collisions during / after | with the human during / after |",
+              "|---|---|---|---|---|---|---|---|"]
+    for m in modes:
+        x = summary["modes"][m].get("interference")
+        if not x:
+            continue
+        lines.append(f"| {m} | {_fmt(x['min_human_clearance'])} | {_fmt(x['min_human_clearance_lowest'])} | "
+                     f"{_fmt(x['steps_near_human'], 1)} | {x['runs_with_collisions_during_task']} | "
+                     f"{x['runs_with_collisions_after_task']} | {x['collisions_during_task']} / "
+                     f"{x['collisions_after_task']} | {x['runs_with_human_collisions_during_task']} / "
+                     f"{x['runs_with_human_collisions_after_task']} runs |")
+    lines += ["", "Modes: " + "; ".join(_mode_text(m, config) for m in config.modes) + "."]
     lines += ["", "Failures by kind:", ""]
     for m in modes:
         reasons = summary["modes"][m]["failure_reasons"]
@@ -369,17 +430,58 @@ def report_markdown(summary: dict, config: ExperimentConfig, figures: Sequence[s
               "duration in 120 Hz frames (successful runs); path ratio = path length / the "
               f"{config.reference_mode} path on segments where both succeed; replans = symbolic searches per "
               "successful run, the first included; " + (
-                  "set IoU = |objects the predicted human carries ∩ task objects| / |union| per run; the planner is "
-                  "told the predicted human (cut after its "
-                  f"{config.prediction.carries_kept} predicted carries), the executor checks the recorded human "
-                  f"(cut after its {config.human.carries_kept} recorded carries)." if predicted else
-                  "IoU (the reference's formula) = mean of min(k, n) / n "
+                  "set IoU = |objects the predicted human carries ∩ task objects| / |union| per run (the prediction "
+                  f"as first made, {_kept(config.prediction.carries_kept)})." if predicted else
+                  "IoU (the reference's formula) = mean of k / n "
                   f"(k = {config.human.carries_kept} carries kept by the human, n carries of the segment) over every "
                   f"segment of {', '.join(config.tasks)} before the {config.min_carries}-{config.max_carries} carry "
-                  "filter; set IoU = |human objects ∩ task objects| / |union| per evaluated segment."), ""]
+                  "filter (" + _capped_note(summary) + "); set IoU = |human objects ∩ task objects| / |union| per "
+                  "evaluated segment."), ""]
     for name in figures:
         lines += [f"![{name}]({name})", ""]
     return "\n".join(lines)
+
+
+def _kept(carries_kept: int | None) -> str:
+    return "uncut" if carries_kept is None else f"cut after its {carries_kept} predicted carries"
+
+
+def world_label(config: ExperimentConfig) -> str:
+    """One paragraph saying what the executed world of an Experiment-B run is."""
+    p = config.prediction
+    if p.world == "prediction":
+        return ("**World: the prediction (the paper's Experiment B).** The predicted human "
+                f"({_kept(p.carries_kept)}) moves the objects it carries and is what the executor checks "
+                "clearance against; the planner is told the same prediction.")
+    how = ("predicted once, at the segment start" if p.repredict_every is None else
+           f"re-predicted from the recorded human's observed state at every {p.repredict_every}. trigger "
+           f"(every {p.repredict_every * config.planner.trigger_period} steps)")
+    seen = "; the robot also sees the recorded human now at each planning moment" if p.observe_current else ""
+    return ("**World: the recorded human (a robustness test beyond the paper).** The executor follows the "
+            f"segment's recorded human (cut after its {config.human.carries_kept} recorded carries), moves its "
+            f"objects and checks clearance against it; the planner is told the prediction ({_kept(p.carries_kept)}, "
+            f"{how}{seen}).")
+
+
+def _mode_text(mode, config: ExperimentConfig) -> str:
+    """One line saying what a mode does."""
+    how = "Dynamic LGP, re-planning every trigger" if mode.replan else "single planning at step 0, open loop"
+    parts = [f"{mode.name}: {how}", f"{mode.init_mode} initial paths", f"human discs {mode.human_obstacles.kind}"]
+    if mode.park:
+        parts.append("a final park phase until the human's forecast ends")
+    if len(mode.waits) > 1:
+        parts.append("timing variants waiting " + "/".join(str(w) for w in mode.waits) + " steps")
+    if mode.replan:
+        parts.append(f"feasibility check {config.planner.feasibility_check}")
+    return ", ".join(parts)
+
+
+def _capped_note(summary: dict) -> str:
+    """The uncapped formula's value beside the capped one (they agree when every segment has n >= k)."""
+    rows = list(summary["modes"].values())
+    if not rows or "iou_reference_capped" not in rows[0]:
+        return "uncapped"
+    return f"uncapped; min(k, n) / n gives {_fmt(rows[0]['iou_reference_capped'], 4)}"
 
 
 def write_report(out: Path, records: Sequence[dict], summary: dict, config: ExperimentConfig) -> list[str]:
@@ -390,9 +492,9 @@ def write_report(out: Path, records: Sequence[dict], summary: dict, config: Expe
     keys = list(dict.fromkeys(segment_key(r) for r in records))
     if config.report.figures and records:
         make_output_dir(out / "figures")
-        figure_time_vs_length(records, modes, out / "figures" / "time_vs_skeleton_length.png")
+        figure_planning_moments(records, modes, out / "figures" / "planning_moments.png", summary.get("batched", True))
         figure_time_vs_progress(records, modes, out / "figures" / "time_vs_progress.png")
-        figures += ["figures/time_vs_skeleton_length.png", "figures/time_vs_progress.png"]
+        figures += ["figures/planning_moments.png", "figures/time_vs_progress.png"]
         index = example_index(records, keys, modes, config.report.example_segment)
         of_segment = {r["mode"]: r for r in records if segment_key(r) == keys[index]}
         figure_paths(of_segment, modes, out / "figures" / "paths.png")
@@ -409,4 +511,9 @@ def write_report(out: Path, records: Sequence[dict], summary: dict, config: Expe
                 figures.append("animation.gif")
     atomic_write_text(out / "report.md", report_markdown(summary, config, figures) + "\n")
     written += ["report.md", *figures]
+    if records:
+        from lgpjax.eval.viewer import write_view
+
+        write_view(out, records)
+        written.append("index.html")
     return written
