@@ -152,15 +152,20 @@ def _eval(args) -> int:
     return 0
 
 
+def _model_files(config) -> list[Path]:
+    """The files of the model in ``config``'s working directory (inputs of rollout and baselines)."""
+    from predict.identity import IDENTITY_FILE, MODEL_FILES
+
+    workdir = config.resolved_workdir()
+    return [workdir / name for name in (*MODEL_FILES, IDENTITY_FILE, "train_report.json", "eval_report.json")]
+
+
 def _rollout_outputs(args, config, inputs: list) -> tuple[Path, Path]:
     """``(out, plot)`` checked against ``inputs`` and the model's files (and against each other)."""
     from lgpjax.errors import ConfigError
     from lgpjax.fileio import check_output_path
-    from predict.identity import IDENTITY_FILE, MODEL_FILES
 
-    workdir = config.resolved_workdir()
-    inputs = [*inputs, *(workdir / name for name in (*MODEL_FILES, IDENTITY_FILE, "train_report.json",
-                                                       "eval_report.json"))]
+    inputs = [*inputs, *_model_files(config)]
     out = check_output_path(args.out, inputs=inputs, flag="--out")
     plot = args.plot if args.plot is not None else args.out.with_suffix(".png")
     check_output_path(plot, inputs=inputs, flag="--plot")
@@ -222,19 +227,24 @@ def _baselines(args) -> int:
     import sys
 
     from lgpjax.data.cache import resolve_data_dir
-    from lgpjax.data.loader import load_dataset
+    from lgpjax.data.loader import dataset_files, load_dataset
     from lgpjax.errors import ConfigError
     from lgpjax.fileio import atomic_write_text, check_output_path, make_output_dir
+    from predict.pipeline import check_outputs
     from predict.baselines import BaselineSettings, compare, figure, format_table
     from predict.data import split_participants
     from predict.rollout import ModelBundle
 
-    if args.seeds < 1 or not args.every > 0 or (args.max_segments is not None and args.max_segments < 1):
-        raise ConfigError("--seeds and --max-segments must be >= 1 and --every > 0")
+    if (args.seeds < 1 or not 0 < args.every < float("inf")
+            or (args.max_segments is not None and args.max_segments < 1)):
+        raise ConfigError("--seeds and --max-segments must be >= 1 and --every a finite number > 0")
     config = _config(args)
     check_output_path(args.out, kind="dir", flag="--out")
+    outputs = [args.out / f"predict_baselines.{ext}" for ext in ("json", "md", "png")]
+    check_outputs(outputs, [args.config, *_model_files(config)], flag="--out")  # before data may be generated
     enable_compilation_cache()
     directory = resolve_data_dir(config.data_dir)
+    check_outputs(outputs, [args.config, *_model_files(config), *dataset_files(directory)], flag="--out")
     dataset = load_dataset(directory)
     _, test = split_participants(tuple(dataset), config.windows)
     bundle = ModelBundle.load(config)

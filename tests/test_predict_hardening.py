@@ -143,6 +143,23 @@ def test_rollout_negative_or_too_large_seed_is_refused(model, tmp_path, capsys):
     assert not list(tmp_path.iterdir())
 
 
+def test_baselines_outputs_are_checked_against_the_inputs_too(model, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "predict_baselines.json").symlink_to(model)
+    before = model.read_bytes()
+    checkpoint = _digest(_work(model))["hand_goal.ckpt"]
+    base = ["predict", "baselines", "--config", str(model), "--out", str(out)]
+    _refused(capsys, *base, match=("--out", "predict_baselines.json", "is the input", str(model)))
+    out2 = tmp_path / "out2"
+    out2.mkdir()
+    (out2 / "predict_baselines.png").symlink_to(_work(model) / "hand_goal.ckpt")  # a file of the model
+    _refused(capsys, *base[:-1], str(out2), match=("--out", "is the input", "hand_goal.ckpt"))
+    _refused(capsys, *base[:-1], str(model), match=("--out", "is a file, expected a directory"))
+    _refused(capsys, *base, "--every", "inf", match="--every a finite number > 0")
+    assert model.read_bytes() == before and _digest(_work(model))["hand_goal.ckpt"] == checkpoint
+
+
 # ---------------------------------------------------------------- damaged checkpoints
 
 def _rewrite_checkpoint(path: Path, *, header=None, body=None) -> None:
