@@ -45,7 +45,7 @@ from lgpjax.data.records import Recording
 from lgpjax.data.scene_from_data import scene_from_recording
 from lgpjax.data.segments import TaskSegment, find_segments
 from lgpjax.data.timelines import pelvis_xy
-from lgpjax.scene import Scene
+from lgpjax.geometry.scene import Scene
 from predict.errors import PredictError
 
 METHODS: tuple[str, ...] = ("constant_velocity", "nearest_object", "unconditioned", "goal_conditioned_one_plan",

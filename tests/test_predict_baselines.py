@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lgpjax.data.segments import TaskSegment
-from lgpjax.scene import reference_scene
+from lgpjax.geometry.scene import reference_scene
 from predict.baselines import Moment, Prediction, nearest_object, score
 from predict.features import TaskInstance
 
