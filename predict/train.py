@@ -18,6 +18,7 @@ run stops with a :class:`~predict.errors.PredictError` and the last good checkpo
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,7 +30,7 @@ import numpy as np
 import optax
 
 from predict.checkpoint import load_checkpoint, read_header, save_checkpoint
-from predict.config import PredictConfig
+from predict.config import ModelConfig, PredictConfig
 from predict.data import NormStats, Windows
 from predict.errors import PredictError
 from predict.fk import KINDS, GoalFK
@@ -336,16 +337,26 @@ def _check_finite(spec: NetworkSpec, path: Path, losses: list[tuple[int, jax.Arr
                        "train.grad_clip or the loss weights)")
 
 
+@functools.lru_cache(maxsize=8)
+def _params_template(model_config: ModelConfig, observed_steps: int, predicted_steps: int) -> dict:
+    """Freshly initialised parameters (host arrays) of the network of these settings: the names, shapes
+    and dtypes a checkpoint is checked against (its values are never used). Cached: initialising traces
+    the GRU scans, about a second on a busy CPU, and a command loads up to four networks."""
+    model = MotionGRU(hidden=model_config.hidden, n_pred=predicted_steps,
+                      output_init_scale=model_config.output_init_scale)
+    params = model.init(jax.random.key(0), jnp.zeros((1, 1 + observed_steps, 66)), jnp.zeros((1, 3)),
+                        jnp.ones((1,)),
+                        stats_arrays({"pose_mean": np.zeros(66), "pose_std": np.ones(66), "vel_std": np.ones(66)}))
+    return jax.tree.map(np.asarray, params)
+
+
 def load_network(config: PredictConfig, spec: NetworkSpec, workdir: Path | None = None) -> TrainedNetwork:
     """A trained network from ``workdir/<name>.ckpt`` (no optimiser state), checked against ``config``
     and, when the directory records its training identity, against that (``predict.identity``)."""
     from predict.identity import check_model_file, read_identity
 
     workdir = Path(workdir) if workdir is not None else config.resolved_workdir()
-    model = make_model(config)
-    params = model.init(jax.random.key(0), jnp.zeros((1, 1 + config.windows.observed_steps, 66)),
-                        jnp.zeros((1, 3)), jnp.ones((1,)),
-                        stats_arrays({"pose_mean": np.zeros(66), "pose_std": np.ones(66), "vel_std": np.ones(66)}))
+    params = _params_template(config.model, config.windows.observed_steps, config.windows.predicted_steps)
     path = workdir / f"{spec.name}.ckpt"
     ckpt = load_checkpoint(path, params_template=params, expect_meta=network_meta(spec, config))
     check_model_file(path, ckpt.meta.get("identity"), read_identity(workdir))
