@@ -230,9 +230,12 @@ def test_prediction_cut_and_configs():
     assert shipped.prediction.count == 8 and [m.name for m in shipped.modes] == ["single", "dynamic"]
     assert shipped.prediction.world == "prediction" and shipped.prediction.carries_kept is None
     assert shipped.prediction.segments == "held_out"
+    cut = load_experiment_config(configs_dir() / "experiment_pred_cut.yaml")
+    assert cut.prediction.world == "prediction" and cut.prediction.carries_kept == 3
     recorded = load_experiment_config(configs_dir() / "experiment_pred_recorded.yaml")
     assert recorded.prediction.world == "recorded"
     assert [m.human_obstacles.kind for m in recorded.modes] == ["placements", "current", "moving"]
+    assert recorded.modes[-1].park and len(recorded.modes[-1].waits) > 1  # planning in time
     assert load_experiment_config(configs_dir() / "experiment_pred_repredict.yaml").prediction.repredict_every == 1
     assert load_experiment_config(configs_dir() / "experiment_pred_all.yaml").prediction.segments == "all"
     assert load_experiment_config(configs_dir() / "experiment_pred_observed.yaml").prediction.observe_current
