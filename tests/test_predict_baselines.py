@@ -52,3 +52,26 @@ def test_nearest_object_walks_straight_to_the_nearest_remaining_object_first():
     first = pred.objects[0][1]
     # reached 0.45 m from the green cup after a straight walk of 0.15 m: 2 steps
     assert first == 2 and np.linalg.norm(pred.positions[first - 1] - small) == pytest.approx(0.45)
+
+
+def test_plan_walk_sums_discounted_straight_legs():
+    from predict.rollout import plan_walk
+
+    scene = reference_scene()
+    shelf = np.asarray(scene.location("big_shelf").center, float)
+    table = scene.location("table")
+    objects = ("cup_red", "cup_green")
+    xy = {"cup_red": shelf + [0.3, 0.0], "cup_green": shelf + [-0.2, 0.0]}
+    start = shelf + [1.0, 0.0]
+    actions = ("go_big_shelf", "pick_cup", "go_table", "place", "go_big_shelf", "pick_cup", "go_table", "place")
+    where = {"cup_red": "big_shelf", "cup_green": "big_shelf"}
+    legs = [0.7]  # to the nearer cup, cup_red
+    d_table = float(np.linalg.norm(np.asarray(table.center) - xy["cup_red"])) - table.obstacle_radius
+    legs.append(d_table)
+    legs.append(float(np.linalg.norm(xy["cup_green"] - np.asarray(table.center))))
+    legs.append(float(np.linalg.norm(np.asarray(table.center) - xy["cup_green"])) - table.obstacle_radius)
+    assert plan_walk(actions, objects, where, start, xy, scene) == pytest.approx(sum(legs))
+    assert plan_walk(actions, objects, where, start, xy, scene, 0.5) == pytest.approx(
+        sum(d * 0.5 ** i for i, d in enumerate(legs)))
+    # a plan that starts with a pick where the human already is
+    assert plan_walk(actions[1:2], objects, where, start, xy, scene, location="big_shelf") == pytest.approx(0.7)
