@@ -53,6 +53,10 @@ class NLPSettings:
         ``XLA_FLAGS=--xla_force_host_platform_device_count=K``); None: one device, no mesh.
       homotopy: the solver's homotopy starts (``SolverOptions.homotopy``): a candidate whose
         initial path threads a gap between discs is also solved round them on both sides.
+        Off by default in the planner: it takes the first *feasible* skeleton in rank order,
+        so a costlier local optimum changes which plan runs only through the waiting
+        variants' cost comparison, while the extra starts cost about 2x the NLP time
+        (``bench/nlp.py unseen``). ``lgpjax nlp solve`` and ``solve_problems`` keep them on.
       backend: ``jax`` (the batched solver) or ``ipopt`` (CasADi / IPOPT, one NLP after the
         other, from the same initial path; the baseline of ``bench/eval.py``; ``starts`` and
         ``homotopy`` are the JAX solver's and are ignored by it).
@@ -66,7 +70,7 @@ class NLPSettings:
     retry_starts: int = 4
     reopt_starts: int = 1
     devices: int | None = None
-    homotopy: bool = True
+    homotopy: bool = False
     backend: Literal["jax", "ipopt"] = "jax"
 
     def __post_init__(self) -> None:
