@@ -28,7 +28,7 @@ from lgpjax.lgp import NLPSettings, PlannerConfig, make_task
 from lgpjax.lgp.ground_truth import GroundTruthHuman
 from lgpjax.lgp.human_obstacles import HumanObstacles
 from lgpjax.lgp.lockstep import run_lockstep
-from lgpjax.lgp.planner import ModeConfig
+from lgpjax.lgp.planner import DYNAMIC, SINGLE, ModeConfig
 from lgpjax.paths import configs_dir
 from lgpjax.scene import reference_scene
 from lgpjax.symbolic import load_domain
@@ -90,6 +90,7 @@ def _config(model_config: Path, data_dir: Path, world: str = "recorded", carries
                                     seeds=(0, 1), segments="spread", count=2, carries_kept=carries_kept,
                                     repredict_every=repredict_every),
         planner=PlannerConfig(timeout_steps=450, nlp=NLPSettings(retry_starts=1)),
+        modes=(SINGLE, DYNAMIC),
         report=ReportConfig(**({"figures": False, "animation": False} | report)),
     )
 
