@@ -3,8 +3,8 @@
 ``DIR/identity.json`` holds, besides the settings kept in ``DIR/config.json``:
 
 * ``data``: the data directory (resolved path) and a fingerprint of its recordings: the
-  count, total size and one SHA-256 over every regular file's relative path, size and
-  content SHA-256, in path order;
+  count and total size of the files the MoGaze reader reads and one SHA-256 over each
+  one's name, size and content SHA-256, in name order (:func:`data_fingerprint`);
 * ``predictor`` (Experiment B only): a SHA-256 of the predictor's resolved settings (the
   file ``prediction.model_config`` names may change under the same name);
 * ``code``: the package version and a SHA-256 over the source of the modules that make
@@ -23,6 +23,7 @@ import hashlib
 import json
 from pathlib import Path
 
+from lgpjax.data.loader import dataset_files, dataset_fingerprint
 from lgpjax.errors import ConfigError
 from lgpjax.fileio import decode_utf8, read_input_bytes
 
@@ -41,25 +42,18 @@ def _file_digest(path: Path) -> str:
 
 
 def data_fingerprint(directory: Path) -> dict:
-    """``{"dir", "files", "bytes", "sha256"}`` of the regular files under ``directory`` (module docstring).
+    """``{"dir", "files", "bytes", "sha256"}`` of the recordings under ``directory``: the files the MoGaze
+    reader reads (:func:`lgpjax.data.loader.dataset_files`), hashed by
+    :func:`lgpjax.data.loader.dataset_fingerprint` (name, size and content SHA-256 of each, in name order),
+    the same fingerprint ``lgpjax predict train`` records.
 
     Raises:
-      ConfigError: a file cannot be read (the message names it).
+      DataError: a file cannot be read (the message names it).
     """
     directory = Path(directory)
-    digest = hashlib.sha256()
-    count = total = 0
-    files = sorted(p for p in directory.rglob("*") if p.is_file() and not p.name.startswith("."))
-    for path in files:
-        try:
-            size = path.stat().st_size
-            content = _file_digest(path)
-        except OSError as error:
-            raise ConfigError(f"{path}: cannot read the data file ({error.strerror or error})") from None
-        digest.update(f"{path.relative_to(directory).as_posix()}\0{size}\0{content}\n".encode())
-        count += 1
-        total += size
-    return {"dir": str(directory.resolve()), "files": count, "bytes": total, "sha256": digest.hexdigest()}
+    files = [p for p in dataset_files(directory) if p.is_file()]
+    return {"dir": str(directory.resolve()), "files": len(files), "bytes": sum(p.stat().st_size for p in files),
+            "sha256": dataset_fingerprint(directory)}
 
 
 def code_fingerprint() -> dict:
