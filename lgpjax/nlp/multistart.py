@@ -59,8 +59,19 @@ def detour_path(problem: NLPProblem, k: int) -> np.ndarray:
     rng = np.random.default_rng([k, zlib.crc32(problem.id.encode())])
     amplitude = _AMPLITUDES[(k - 1) % len(_AMPLITUDES)]
     full = np.vstack([np.asarray(problem.x0, np.float64)[None], base])  # steps 0..T
-    anchors = np.unique(np.concatenate([[0], _constrained_steps(problem), [problem.T]]))
     out = full.copy()
+    for a, b, length, _, normal in _free_stretches(problem, full):
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        s = np.arange(a + 1, b)
+        out[s] += (side * amplitude * length * np.sin(np.pi * (s - a) / (b - a)))[:, None] * normal
+    return out[1:]
+
+
+def _free_stretches(problem: NLPProblem, full: np.ndarray):
+    """``(a, b, length, along, normal)`` of every stretch ``a < b`` between consecutive constrained
+    steps of ``full`` (steps ``0..T``) with a free step inside and a chord longer than 1e-9 m:
+    ``length = |x_b - x_a|``, ``along`` its unit vector, ``normal`` that turned by +90 degrees."""
+    anchors = np.unique(np.concatenate([[0], _constrained_steps(problem), [problem.T]]))
     for a, b in zip(anchors[:-1], anchors[1:]):
         if b - a < 2:
             continue
@@ -68,11 +79,8 @@ def detour_path(problem: NLPProblem, k: int) -> np.ndarray:
         length = float(np.hypot(*chord))
         if length < 1e-9:
             continue
-        normal = np.array([-chord[1], chord[0]]) / length
-        side = 1.0 if rng.random() < 0.5 else -1.0
-        s = np.arange(a + 1, b)
-        out[s] += (side * amplitude * length * np.sin(np.pi * (s - a) / (b - a)))[:, None] * normal
-    return out[1:]
+        along = chord / length
+        yield int(a), int(b), length, along, np.array([-along[1], along[0]])
 
 
 def homotopy_paths(problem: NLPProblem) -> list[np.ndarray]:
@@ -87,17 +95,8 @@ def homotopy_paths(problem: NLPProblem) -> list[np.ndarray]:
     reach = np.array([o.radius for o in static]) + problem.robot_radius + problem.margin
     windows = np.array([(0, problem.T) if o.window is None else o.window for o in static], dtype=np.int64)
     full = np.vstack([np.asarray(problem.x0, np.float64)[None], base])  # steps 0..T
-    anchors = np.unique(np.concatenate([[0], _constrained_steps(problem), [problem.T]]))
     bumps = []  # (a, b, normal, left amplitude, right amplitude)
-    for a, b in zip(anchors[:-1], anchors[1:]):
-        if b - a < 2:
-            continue
-        chord = full[b] - full[a]
-        length = float(np.hypot(*chord))
-        if length < 1e-9:
-            continue
-        along_unit = chord / length
-        normal = np.array([-along_unit[1], along_unit[0]])
+    for a, b, length, along_unit, normal in _free_stretches(problem, full):
         rel = centers - full[a]
         u = rel @ along_unit / length  # fraction along the chord
         c = rel @ normal  # lateral offset, > 0 on the left
