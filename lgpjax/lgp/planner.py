@@ -46,6 +46,7 @@ import numpy as np
 
 from lgpjax.errors import ConfigError
 from lgpjax.geometry.forecast import HumanForecast
+from lgpjax.geometry.regions import location_mask
 from lgpjax.lgp.human_obstacles import HumanObstacles, human_obstacles
 from lgpjax.lgp.nlp_calls import NLPSettings
 from lgpjax.lgp.phases import (
@@ -55,6 +56,7 @@ from lgpjax.data.format import FRAME_RATE_HZ
 from lgpjax.lgp.skeleton_nlp import phases_nlp
 from lgpjax.lgp.task import SegmentTask
 from lgpjax.nlp.problem import NLPProblem, NLPSolution, Waypoint, Weights
+from lgpjax.nlp.warm import shifted_warm_start
 from lgpjax.symbolic import UnreachableGoalError, ground, make_problem, search
 from lgpjax.symbolic.problem import Fact
 
@@ -244,9 +246,7 @@ def occupied_move(phases: Sequence[Phase], forecast: HumanForecast, task: Segmen
         lo, hi = phase.start + 1, min(end, n - 1)
         if lo > hi:
             continue
-        loc = task.scene.location(phase.location)
-        d = np.linalg.norm(forecast.positions[lo: hi + 1] - np.asarray(loc.center, float), axis=1)
-        if np.any(d <= loc.area_radius):
+        if np.any(location_mask(forecast.positions[lo: hi + 1], [task.scene.location(phase.location)])):
             return i
     return None
 
@@ -299,12 +299,14 @@ def candidate_problem(
     config: PlannerConfig,
     problem_id: str,
 ) -> NLPProblem:
-    """The NLP of ``skeleton`` from ``x0`` with the mode's initialisation and human discs (no wait)."""
-    return candidate_variants(task, skeleton, x0, x_prev, forecast, mode, config, problem_id)[0][1]
+    """The NLP of ``skeleton`` from ``x0`` with the mode's initialisation and human discs (no wait): the
+    first of :func:`candidate_variants`, without building the others."""
+    phases = timed_phases(skeleton, config.durations, park_until=park_end(forecast, mode))
+    return phases_problem(task, phases, x0, x_prev, forecast, mode, config, problem_id)
 
 
 def _with_previous(problem: NLPProblem, x_prev: np.ndarray | None) -> NLPProblem:
-    if x_prev is None or "x_prev" not in {f.name for f in dataclasses.fields(NLPProblem)}:
+    if x_prev is None:
         return problem
     return dataclasses.replace(problem, x_prev=(float(x_prev[0]), float(x_prev[1])))
 
@@ -381,8 +383,6 @@ def remaining_problem(
       warm_shift: steps elapsed since ``warm``'s ``x_0``.
       problem_id: the NLP's id.
     """
-    from lgpjax.nlp.warm import shifted_warm_start
-
     first, done = remaining_phases(phases, elapsed_plan_steps)
     rest = rebased(phases[first:])
     if mode.park:
@@ -391,7 +391,7 @@ def remaining_problem(
                       weights=config.weights, dt=config.dt, margin=config.margin)
     problem = shift_problem(full, done)
     humans = human_obstacles(forecast, task.scene, mode.human_obstacles, problem.T)
-    static = tuple(o for o in full.obstacles)
+    static = tuple(full.obstacles)
     init, multipliers = (problem.init, None)
     if warm is not None:
         init, multipliers = shifted_warm_start(warm, warm_shift, problem.T)
