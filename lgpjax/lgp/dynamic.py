@@ -28,7 +28,7 @@ from lgpjax.geometry.forecast import HumanForecast
 from lgpjax.lgp.executor import Collision, ExecutorConfig, World, execute_step, scene_discs
 from lgpjax.lgp.moment import Outcome, Plan, Request, Snapshot, Timer, advance
 from lgpjax.lgp.planner import ModeConfig, PlannerConfig, check_forecast
-from lgpjax.lgp.record import interference
+from lgpjax.lgp.record import interference, rounded
 from lgpjax.lgp.state import deduced_state, is_goal
 from lgpjax.lgp.task import SegmentTask
 
@@ -39,10 +39,6 @@ Forecaster = Callable[[SegmentTask, int], HumanForecast]
 def ground_truth_forecaster(task: SegmentTask, step: int) -> HumanForecast:
     """The true human from ``step`` on (:meth:`HumanForecast.shifted`)."""
     return task.human.shifted(min(step, task.human.n_steps))
-
-
-def _round(points, digits: int = 4) -> list[list[float]]:
-    return np.round(np.asarray(points, dtype=float), digits).tolist()
 
 
 class Run:
@@ -106,7 +102,7 @@ class Run:
         self.nlp_events.extend(outcome.nlp_events)
         if outcome.taken:
             plan = self.plan
-            self.plans.extend({**p, "x": np.round(plan.trajectory, 3).tolist()} for p in outcome.taken)
+            self.plans.extend({**p, "x": rounded(plan.trajectory, 3)} for p in outcome.taken)
         if outcome.first_problem is not None and self.first_problem is None:
             self.first_problem = outcome.first_problem
         if outcome.failure is not None:
@@ -208,8 +204,8 @@ class Run:
             "min_clearance": {k: round(v, 4) for k, v in self.world.min_clearance.items()},
             "interference": interference(path, task.human.positions, task.human.radius, task.scene.robot_radius,
                                          collisions, done),
-            "robot_path": _round(path),
-            "human_path": _round(task.human.positions),
+            "robot_path": rounded(path),
+            "human_path": rounded(task.human.positions),
             "dt": self.config.dt,
             "completion_steps": completion,
             "robot_done_step": done,
@@ -229,7 +225,7 @@ class Run:
             "human_objects": list(task.human_objects),
             "iou": len(human_set & task_set) / len(union) if union else 1.0,
             "scene": {
-                "obstacles": [{"name": n, "center": _round(c)[0:2], "radius": r} for n, c, r in scene_discs(task)],
+                "obstacles": [{"name": n, "center": rounded(c)[0:2], "radius": r} for n, c, r in scene_discs(task)],
                 "locations": [{"name": loc.name, "center": list(loc.center), "obstacle_radius": loc.obstacle_radius,
                                "area_radius": loc.area_radius, "limit_radius": loc.limit_radius}
                               for loc in task.scene.locations],

@@ -42,6 +42,7 @@ from lgpjax.lgp.planner import (
     Candidate, ModeConfig, PlannerConfig, Skeleton, candidate_variants, park_end, phases_problem, rank_order,
     remaining_problem, search_skeletons,
 )
+from lgpjax.lgp.record import rounded
 from lgpjax.lgp.state import is_goal, planning_state
 from lgpjax.lgp.task import SegmentTask
 from lgpjax.nlp.problem import NLPProblem, NLPSolution
@@ -185,7 +186,7 @@ def advance(task: SegmentTask, mode: ModeConfig, config: PlannerConfig, snap: Sn
             })
             if solution.feasible:
                 # the re-solved trajectory from run step t, for the viewer (lgpjax.eval.viewer)
-                out.nlp_events[-1]["x"] = _rounded(solution.trajectory)
+                out.nlp_events[-1]["x"] = rounded(solution.trajectory, 3)
                 out.plan = _resolved(plan, tau, first, phases, solution, t)
                 return out
             out.failure = (f"the running skeleton became geometrically infeasible at step {t} "
@@ -226,7 +227,7 @@ def _park_only(task, mode, config, snap, forecast, out: Outcome, pid: str, timer
                            "nlps_solved": 1, "seconds": float(solution.time_s), "feasible": bool(solution.feasible),
                            "status": solution.status})
     if solution.feasible:
-        out.nlp_events[-1]["x"] = _rounded(solution.trajectory)  # the park trajectory, for the viewer
+        out.nlp_events[-1]["x"] = rounded(solution.trajectory, 3)  # the park trajectory, for the viewer
         out.plan = Plan((), tuple(phases), snap.step, np.asarray(solution.trajectory, float), solution, snap.step)
     return out
 
@@ -317,11 +318,6 @@ def _search(task, mode, config, snap, forecast, state, out: Outcome, pid: str, t
     event(False, length, None, None)
     return _no_plan(out, mode, f"no feasible skeleton among the {len(order)} ranked (of {count} tie-shortest) "
                                f"at step {t}")
-
-
-def _rounded(trajectory, digits: int = 3) -> list[list[float]]:
-    """A trajectory as JSON-ready ``[[x, y], ...]`` rounded to ``digits`` decimals (mm)."""
-    return np.round(np.asarray(trajectory, dtype=float), digits).tolist()
 
 
 def _cheapest_feasible(solutions, tie_rtol: float) -> int | None:

@@ -13,6 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
+def rounded(points, digits: int = 4) -> list[list[float]]:
+    """``points`` as JSON-ready nested lists rounded to ``digits`` decimals (1e-4 m: paths; 1e-3 m: plans)."""
+    return np.round(np.asarray(points, dtype=float), digits).tolist()
+
+
 NEAR_HUMAN_M = 0.5
 """A step with a clearance to the human below this (m) counts as near the human."""
 
