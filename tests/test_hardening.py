@@ -152,10 +152,10 @@ def _fingerprint(paths) -> dict:
     return out
 
 
-def run_cli(argv, *, env=None, cwd=None, timeout=180):
+def run_cli(argv, *, env=None, cwd=None, timeout=180, preexec_fn=None):
     full_env = dict(os.environ, **(env or {}))
     return subprocess.run([sys.executable, "-m", "lgpjax", *map(str, argv)], capture_output=True, text=True,
-                          env=full_env, cwd=cwd, timeout=timeout)
+                          env=full_env, cwd=cwd, timeout=timeout, preexec_fn=preexec_fn)
 
 
 # --------------------------------------------------------------------------- the table

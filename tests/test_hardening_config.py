@@ -29,7 +29,7 @@ from lgpjax.errors import ConfigError
 from lgpjax.paths import configs_dir
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_hardening import write_tiny_dataset  # noqa: E402
+from test_hardening import run_cli as _run_cli, write_tiny_dataset  # noqa: E402
 
 TINY = """\
 tasks: [set_table_1]
@@ -51,10 +51,9 @@ class World:
     run: Path  # a finished evaluation of the tiny dataset
 
 
-def run_cli(argv, *, env=None, cwd=None, timeout=300, preexec_fn=None):
-    full_env = dict(os.environ, **(env or {}))
-    return subprocess.run([sys.executable, "-m", "lgpjax", *map(str, argv)], capture_output=True, text=True,
-                          env=full_env, cwd=cwd, timeout=timeout, preexec_fn=preexec_fn)
+def run_cli(argv, *, timeout=300, **kw):
+    """:func:`test_hardening.run_cli` with the longer timeout a full evaluation needs."""
+    return _run_cli(argv, timeout=timeout, **kw)
 
 
 @pytest.fixture(scope="module")
