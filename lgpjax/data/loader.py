@@ -211,6 +211,21 @@ def dataset_files(directory: str | Path) -> list[Path]:
     return [d / fmt.SCENE_FILE, d / fmt.MANIFEST_FILE, *files]
 
 
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 (hex) of the bytes of ``path``, read in 1 MiB blocks.
+
+    Raises:
+      OSError: the file cannot be read.
+    """
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
 def dataset_fingerprint(directory: str | Path) -> str:
     """SHA-256 (hex) identifying the contents of a MoGaze directory.
 
@@ -227,14 +242,11 @@ def dataset_fingerprint(directory: str | Path) -> str:
     for path in dataset_files(directory):
         if not path.is_file():
             continue
-        digest = hashlib.sha256()
         try:
-            with open(path, "rb") as handle:
-                for chunk in iter(lambda: handle.read(1 << 20), b""):
-                    digest.update(chunk)
+            digest = file_sha256(path)
         except OSError as error:
             raise DataError(f"{path}: cannot read ({error.strerror or error})") from None
-        total.update(f"{path.name}\0{path.stat().st_size}\0{digest.hexdigest()}\n".encode())
+        total.update(f"{path.name}\0{path.stat().st_size}\0{digest}\n".encode())
     return total.hexdigest()
 
 

@@ -23,7 +23,7 @@ import hashlib
 import json
 from pathlib import Path
 
-from lgpjax.data.loader import dataset_files, dataset_fingerprint
+from lgpjax.data.loader import dataset_files, dataset_fingerprint, file_sha256
 from lgpjax.errors import ConfigError
 from lgpjax.fileio import decode_utf8, read_input_bytes
 
@@ -31,14 +31,6 @@ IDENTITY_FILE = "identity.json"
 FORMAT = 1
 MAX_IDENTITY_BYTES = 4 * 2**20
 _SKIPPED_SOURCES = ("report", "viewer")
-
-
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def data_fingerprint(directory: Path) -> dict:
@@ -67,7 +59,7 @@ def code_fingerprint() -> dict:
         for path in sorted(root.rglob("*.py")):
             if path.parent.name == "eval" and path.name.startswith(_SKIPPED_SOURCES):
                 continue
-            files[f"{root.name}/{path.relative_to(root).as_posix()}"] = _file_digest(path)[:16]
+            files[f"{root.name}/{path.relative_to(root).as_posix()}"] = file_sha256(path)[:16]
     digest = hashlib.sha256("".join(f"{k}\0{v}\n" for k, v in files.items()).encode()).hexdigest()
     return {"version": lgpjax.__version__, "sha256": digest, "files": files}
 
