@@ -15,6 +15,8 @@ from pathlib import Path
 from lgpjax.errors import ConfigError
 from lgpjax.fileio import atomic_write_bytes
 
+SEGMENTS_FILE = "segments.jsonl"
+"""Name of the records file in an ``lgpjax eval --out`` directory."""
 MAX_RECORD_BYTES = 64 * 2**20
 """Longest line of ``segments.jsonl`` read (64 MiB; a record with its paths is tens of KiB)."""
 

@@ -40,13 +40,12 @@ from lgpjax.eval.config import ExperimentConfig
 from lgpjax.eval.identity import IDENTITY_FILE, check_resume, data_fingerprint, require_identity, run_identity
 from lgpjax.eval.lock import output_lock
 from lgpjax.eval.metrics import segment_key, summarize
-from lgpjax.eval.records import ResultsFileError, append_record, read_records
+from lgpjax.eval.records import SEGMENTS_FILE, ResultsFileError, append_record, read_records
 from lgpjax.fileio import OutputPathError, atomic_write_text, check_output_path, make_output_dir, read_json_input
 from lgpjax.lgp.dynamic import ground_truth_forecaster
 from lgpjax.lgp.lockstep import ShapeBucket, Timers, run_lockstep
 from lgpjax.lgp.task import SegmentTask
 
-SEGMENTS_FILE = "segments.jsonl"
 CONFIG_FILE = "config.json"
 SUMMARY_FILE = "summary.json"
 TIMES_FILE = "stages.json"

@@ -28,9 +28,8 @@ import numpy as np
 
 from lgpjax.errors import LgpjaxError
 from lgpjax.eval.metrics import failure_kind, segment_key
-from lgpjax.eval.records import check_record
+from lgpjax.eval.records import SEGMENTS_FILE, check_record
 
-SEGMENTS_FILE = "segments.jsonl"
 NEAR_HUMAN_M = 0.5
 """A step counts as near the human when the clearance to it is below this (m)."""
 
