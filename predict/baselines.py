@@ -245,8 +245,8 @@ def compare(bundle, dataset: Mapping[str, Recording], test_recordings: Sequence[
     for name in test_recordings:
         recording = dataset[name]
         for segment in find_segments(recording):
-            items.extend((m, scene_from_recording(recording, segment.start), recording)
-                         for m in moments(recording, segment, settings.every_s))
+            scene = scene_from_recording(recording, segment.start)  # once per segment, shared by its moments
+            items.extend((m, scene, recording) for m in moments(recording, segment, settings.every_s))
     segments_seen = sorted({(m.recording, int(m.segment.start)) for m, _, _ in items})
     if settings.max_segments is not None:
         keep = set(segments_seen[: settings.max_segments])
