@@ -31,7 +31,7 @@ from any frame of it, the human observed there) it
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import jax
@@ -242,17 +242,13 @@ class ObservedHuman:
     held: str | None = None
 
 
-def observe_recording(recording: Recording, frame: int, config: PredictConfig,
-                      segment: TaskSegment | None = None) -> ObservedHuman:
-    """The recorded human at ``frame``: its last ``1 + n_obs`` poses, the objects, and (with ``segment``) the
-    segment's object it carries at ``frame``."""
+def observe_recording(recording: Recording, frame: int, config: PredictConfig) -> ObservedHuman:
+    """The recorded human at ``frame``: its last ``1 + n_obs`` poses and the objects (nothing held; a
+    :func:`segment_job` sets the object carried from its task instance)."""
     w = config.windows
     history = observed_history(recording, frame, w.observed_steps, w.frame_step)
     objects = {o: np.asarray(recording.objects[o][frame, :3], float) for o in fmt.MOVABLE_OBJECTS}
-    held = None
-    if segment is not None:
-        held = next((c.obj for c in segment.carries if c.start <= frame <= c.end), None)
-    return ObservedHuman(history, objects, dict(recording.fixed_offsets), held)
+    return ObservedHuman(history, objects, dict(recording.fixed_offsets))
 
 
 class _Rollout:
@@ -535,9 +531,9 @@ def segment_job(bundle: ModelBundle, recording: Recording, segment: TaskSegment,
                 scene: Scene) -> PredictionJob:
     """The prediction of the rest of ``segment`` from the recorded human at ``frame`` (its poses, the object
     it carries, where the objects are): :func:`predict.features.task_instance_at`."""
-    observed = observe_recording(recording, frame, bundle.config, segment)
     instance = task_instance_at(recording, segment, scene, frame)
-    observed = ObservedHuman(observed.history, observed.objects, observed.fixed_offsets, instance.held or None)
+    # the carried object is the instance's (not re-derived from the segment's carries)
+    observed = replace(observe_recording(recording, frame, bundle.config), held=instance.held or None)
     return PredictionJob(observed, instance, scene, seed, recording.name, int(frame), int(segment.end))
 
 
