@@ -169,26 +169,17 @@ def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray]
 
 def _unconditioned(apply, net, stats, config, histories: np.ndarray, n: int, offsets: Sequence[dict]) -> list[np.ndarray]:
     """Chained calls of the goal-less pelvis network from each ``histories[b]``, ``n`` steps each."""
-    import jax.numpy as jnp
-
-    from predict.poses import canonicalise, frame_of, pelvis_positions, uncanonicalise
+    from predict.poses import pelvis_positions
+    from predict.rollout import apply_windows
 
     n_obs = config.windows.observed_steps
-    B = histories.shape[0]
-    width = 1 << max(B - 1, 0).bit_length()
     rows = [list(h) for h in histories]
     calls = int(np.ceil(n / config.windows.predicted_steps))
     for _ in range(calls):
         window = np.stack([np.asarray(r[-(n_obs + 1):]) for r in rows])
-        origin, phi = frame_of(window[:, n_obs])
-        local = canonicalise(window, origin, phi, n_obs)
-        if width > B:
-            local = np.concatenate([local, np.repeat(local[-1:], width - B, axis=0)])
-        out = apply(net.params, jnp.asarray(local, jnp.float32), jnp.zeros((width, 3), jnp.float32),
-                          jnp.zeros((width,), jnp.float32), stats)
-        out = np.asarray(out[:B], np.float64)
-        for b in range(B):
-            rows[b].extend(uncanonicalise(out[b], origin[b], phi[b], float(rows[b][-1][5])))
+        out = apply_windows(apply, net.params, stats, window, n_obs)
+        for b, poses in enumerate(out):
+            rows[b].extend(poses)
     return [pelvis_positions(np.asarray(r[n_obs + 1: n_obs + 1 + n]), offsets[b]) for b, r in enumerate(rows)]
 
 

@@ -158,25 +158,38 @@ class MotionPredictor:
         Each window is canonicalised at its own latest pose (origin ``o``, heading ``phi``), its goal
         seen from there as ``Rz(-phi) (g - (o, 0))``, and the prediction mapped back to the world.
         """
-        n_obs = self.config.windows.observed_steps
-        histories = np.asarray(histories, np.float64)
+        net = self.networks[kind]
+        return apply_windows(self._apply, net.params, self.stats[kind], histories,
+                             self.config.windows.observed_steps, goals)
+
+
+def apply_windows(apply, params, stats, histories: np.ndarray, n_obs: int, goals: np.ndarray | None = None
+                  ) -> np.ndarray:
+    """``[B, n_pred, 66]`` world poses of one network call ``apply(params, local, goal, goal_mask, stats)`` after
+    ``histories [B, 1 + n_obs, 66]`` (see :meth:`MotionPredictor.predict_batch`); ``goals [B, 3]`` in the world,
+    or None for the goal input held at zero (mask 0). The batch is padded to a power of two."""
+    histories = np.asarray(histories, np.float64)
+    B = histories.shape[0]
+    origin, phi = frame_of(histories[:, n_obs])
+    local = canonicalise(histories, origin, phi, n_obs)
+    width = 1 << max(B - 1, 0).bit_length()
+    pad = width - B
+    if pad:
+        local = np.concatenate([local, np.repeat(local[-1:], pad, axis=0)])
+    if goals is None:
+        goal, mask = np.zeros((width, 3)), np.zeros((width,))
+    else:
         goals = np.asarray(goals, np.float64)
-        B = histories.shape[0]
-        origin, phi = frame_of(histories[:, n_obs])
-        local = canonicalise(histories, origin, phi, n_obs)
         c, s = np.cos(phi), np.sin(phi)
         dx, dy = goals[:, 0] - origin[:, 0], goals[:, 1] - origin[:, 1]
         goal = np.stack([c * dx + s * dy, -s * dx + c * dy, goals[:, 2]], axis=-1)
-        width = 1 << max(B - 1, 0).bit_length()
-        pad = width - B
         if pad:
-            local = np.concatenate([local, np.repeat(local[-1:], pad, axis=0)])
             goal = np.concatenate([goal, np.repeat(goal[-1:], pad, axis=0)])
-        net = self.networks[kind]
-        out = self._apply(net.params, jnp.asarray(local, jnp.float32), jnp.asarray(goal, jnp.float32),
-                          jnp.ones((width,), jnp.float32), self.stats[kind])
-        out = np.asarray(out[:B], np.float64)
-        return np.stack([uncanonicalise(out[b], origin[b], phi[b], float(histories[b, -1, 5])) for b in range(B)])
+        mask = np.ones((width,))
+    out = apply(params, jnp.asarray(local, jnp.float32), jnp.asarray(goal, jnp.float32),
+                jnp.asarray(mask, jnp.float32), stats)
+    out = np.asarray(out[:B], np.float64)
+    return np.stack([uncanonicalise(out[b], origin[b], phi[b], float(histories[b, -1, 5])) for b in range(B)])
 
 
 @dataclass
