@@ -127,7 +127,8 @@ def _walk(start: np.ndarray, goal: np.ndarray, speed: float, dt: float = 0.1) ->
     """Points every ``dt`` along the straight line ``start -> goal`` at ``speed`` (ending at the goal)."""
     d = float(np.linalg.norm(goal - start))
     steps = max(int(np.ceil(d / (speed * dt))), 1)
-    return [start + (goal - start) * min(1.0, (i * speed * dt) / max(d, 1e-9)) for i in range(1, steps + 1)]
+    share = np.minimum(1.0, (np.arange(1, steps + 1) * speed * dt) / max(d, 1e-9))
+    return list(start + (goal - start) * share[:, None])
 
 
 def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray], here: np.ndarray, n: int,
