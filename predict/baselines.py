@@ -138,7 +138,7 @@ def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray]
     path: list[np.ndarray] = []
     order: list[tuple[str, int]] = []
     pos = np.asarray(here, float)
-    dwell = [pos] * int(round(dwell_s * 10))
+    dwell_steps = int(round(dwell_s * 10))
 
     def go(target: np.ndarray, stop: float) -> None:
         nonlocal pos
@@ -151,7 +151,7 @@ def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray]
     def place(obj: str) -> None:
         loc = scene.location(instance.goal[obj])
         go(np.asarray(loc.center, float), loc.obstacle_radius + scene.human_radius)
-        path.extend([pos] * len(dwell))
+        path.extend([pos] * dwell_steps)
 
     if instance.held:
         order.append((instance.held, 0))
@@ -161,7 +161,7 @@ def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray]
         remaining.remove(obj)
         go(np.asarray(objects_xyz[obj], float)[:2], reach)
         order.append((obj, len(path)))
-        path.extend([pos] * len(dwell))
+        path.extend([pos] * dwell_steps)
         place(obj)
     if not path:
         path = [pos]
