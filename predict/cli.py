@@ -231,7 +231,7 @@ def _baselines(args) -> int:
     from lgpjax.errors import ConfigError
     from lgpjax.fileio import atomic_write_text, check_output_path, make_output_dir
     from predict.pipeline import check_outputs
-    from predict.baselines import BaselineSettings, compare, figure, format_table
+    from predict.baselines import METHODS, BaselineSettings, compare, figure, format_table
     from predict.data import split_participants
     from predict.rollout import ModelBundle
 
@@ -248,8 +248,6 @@ def _baselines(args) -> int:
     dataset = load_dataset(directory)
     _, test = split_participants(tuple(dataset), config.windows)
     bundle = ModelBundle.load(config)
-    from predict.baselines import METHODS
-
     methods = tuple(args.methods.split(",")) if args.methods else METHODS
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
