@@ -139,7 +139,7 @@ class MotionPredictor:
     """The trained hand-goal and pelvis-goal networks behind one jitted ``apply``.
 
     :meth:`predict_batch` runs ``B`` calls of one network at once (the batch padded to a power of
-    two, so that few shapes compile); :meth:`predict` is one call.
+    two, so that few shapes compile).
     """
 
     def __init__(self, config: PredictConfig, hand: TrainedNetwork, pelvis: TrainedNetwork):
@@ -147,10 +147,6 @@ class MotionPredictor:
         self.networks = {"hand": hand, "pelvis": pelvis}
         self.stats = {k: stats_arrays(n.stats) for k, n in self.networks.items()}
         self._apply = jax.jit(make_model(config).apply)
-
-    def predict(self, kind: str, history_world: np.ndarray, goal_world: np.ndarray) -> np.ndarray:
-        """``n_pred`` world poses after ``history_world [1 + n_obs, 66]`` towards ``goal_world [3]``."""
-        return self.predict_batch(kind, np.asarray(history_world)[None], np.asarray(goal_world)[None])[0]
 
     def predict_batch(self, kind: str, histories: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """``[B, n_pred, 66]`` world poses after ``histories [B, 1 + n_obs, 66]`` towards ``goals [B, 3]``.
