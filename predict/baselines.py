@@ -127,7 +127,8 @@ def _walk(start: np.ndarray, goal: np.ndarray, speed: float, dt: float = 0.1) ->
     """Points every ``dt`` along the straight line ``start -> goal`` at ``speed`` (ending at the goal)."""
     d = float(np.linalg.norm(goal - start))
     steps = max(int(np.ceil(d / (speed * dt))), 1)
-    return [start + (goal - start) * min(1.0, (i * speed * dt) / max(d, 1e-9)) for i in range(1, steps + 1)]
+    share = np.minimum(1.0, (np.arange(1, steps + 1) * speed * dt) / max(d, 1e-9))
+    return list(start + (goal - start) * share[:, None])
 
 
 def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray], here: np.ndarray, n: int,
@@ -137,7 +138,7 @@ def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray]
     path: list[np.ndarray] = []
     order: list[tuple[str, int]] = []
     pos = np.asarray(here, float)
-    dwell = [pos] * int(round(dwell_s * 10))
+    dwell_steps = int(round(dwell_s * 10))
 
     def go(target: np.ndarray, stop: float) -> None:
         nonlocal pos
@@ -150,7 +151,7 @@ def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray]
     def place(obj: str) -> None:
         loc = scene.location(instance.goal[obj])
         go(np.asarray(loc.center, float), loc.obstacle_radius + scene.human_radius)
-        path.extend([pos] * len(dwell))
+        path.extend([pos] * dwell_steps)
 
     if instance.held:
         order.append((instance.held, 0))
@@ -160,7 +161,7 @@ def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray]
         remaining.remove(obj)
         go(np.asarray(objects_xyz[obj], float)[:2], reach)
         order.append((obj, len(path)))
-        path.extend([pos] * len(dwell))
+        path.extend([pos] * dwell_steps)
         place(obj)
     if not path:
         path = [pos]
@@ -169,26 +170,17 @@ def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray]
 
 def _unconditioned(apply, net, stats, config, histories: np.ndarray, n: int, offsets: Sequence[dict]) -> list[np.ndarray]:
     """Chained calls of the goal-less pelvis network from each ``histories[b]``, ``n`` steps each."""
-    import jax.numpy as jnp
-
-    from predict.poses import canonicalise, frame_of, pelvis_positions, uncanonicalise
+    from predict.poses import pelvis_positions
+    from predict.rollout import apply_windows
 
     n_obs = config.windows.observed_steps
-    B = histories.shape[0]
-    width = 1 << max(B - 1, 0).bit_length()
     rows = [list(h) for h in histories]
     calls = int(np.ceil(n / config.windows.predicted_steps))
     for _ in range(calls):
         window = np.stack([np.asarray(r[-(n_obs + 1):]) for r in rows])
-        origin, phi = frame_of(window[:, n_obs])
-        local = canonicalise(window, origin, phi, n_obs)
-        if width > B:
-            local = np.concatenate([local, np.repeat(local[-1:], width - B, axis=0)])
-        out = apply(net.params, jnp.asarray(local, jnp.float32), jnp.zeros((width, 3), jnp.float32),
-                          jnp.zeros((width,), jnp.float32), stats)
-        out = np.asarray(out[:B], np.float64)
-        for b in range(B):
-            rows[b].extend(uncanonicalise(out[b], origin[b], phi[b], float(rows[b][-1][5])))
+        out = apply_windows(apply, net.params, stats, window, n_obs)
+        for b, poses in enumerate(out):
+            rows[b].extend(poses)
     return [pelvis_positions(np.asarray(r[n_obs + 1: n_obs + 1 + n]), offsets[b]) for b, r in enumerate(rows)]
 
 
@@ -245,8 +237,8 @@ def compare(bundle, dataset: Mapping[str, Recording], test_recordings: Sequence[
     for name in test_recordings:
         recording = dataset[name]
         for segment in find_segments(recording):
-            items.extend((m, scene_from_recording(recording, segment.start), recording)
-                         for m in moments(recording, segment, settings.every_s))
+            scene = scene_from_recording(recording, segment.start)  # once per segment, shared by its moments
+            items.extend((m, scene, recording) for m in moments(recording, segment, settings.every_s))
     segments_seen = sorted({(m.recording, int(m.segment.start)) for m, _, _ in items})
     if settings.max_segments is not None:
         keep = set(segments_seen[: settings.max_segments])

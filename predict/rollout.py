@@ -31,7 +31,7 @@ from any frame of it, the human observed there) it
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import jax
@@ -139,7 +139,7 @@ class MotionPredictor:
     """The trained hand-goal and pelvis-goal networks behind one jitted ``apply``.
 
     :meth:`predict_batch` runs ``B`` calls of one network at once (the batch padded to a power of
-    two, so that few shapes compile); :meth:`predict` is one call.
+    two, so that few shapes compile).
     """
 
     def __init__(self, config: PredictConfig, hand: TrainedNetwork, pelvis: TrainedNetwork):
@@ -148,35 +148,44 @@ class MotionPredictor:
         self.stats = {k: stats_arrays(n.stats) for k, n in self.networks.items()}
         self._apply = jax.jit(make_model(config).apply)
 
-    def predict(self, kind: str, history_world: np.ndarray, goal_world: np.ndarray) -> np.ndarray:
-        """``n_pred`` world poses after ``history_world [1 + n_obs, 66]`` towards ``goal_world [3]``."""
-        return self.predict_batch(kind, np.asarray(history_world)[None], np.asarray(goal_world)[None])[0]
-
     def predict_batch(self, kind: str, histories: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """``[B, n_pred, 66]`` world poses after ``histories [B, 1 + n_obs, 66]`` towards ``goals [B, 3]``.
 
         Each window is canonicalised at its own latest pose (origin ``o``, heading ``phi``), its goal
         seen from there as ``Rz(-phi) (g - (o, 0))``, and the prediction mapped back to the world.
         """
-        n_obs = self.config.windows.observed_steps
-        histories = np.asarray(histories, np.float64)
+        net = self.networks[kind]
+        return apply_windows(self._apply, net.params, self.stats[kind], histories,
+                             self.config.windows.observed_steps, goals)
+
+
+def apply_windows(apply, params, stats, histories: np.ndarray, n_obs: int, goals: np.ndarray | None = None
+                  ) -> np.ndarray:
+    """``[B, n_pred, 66]`` world poses of one network call ``apply(params, local, goal, goal_mask, stats)`` after
+    ``histories [B, 1 + n_obs, 66]`` (see :meth:`MotionPredictor.predict_batch`); ``goals [B, 3]`` in the world,
+    or None for the goal input held at zero (mask 0). The batch is padded to a power of two."""
+    histories = np.asarray(histories, np.float64)
+    B = histories.shape[0]
+    origin, phi = frame_of(histories[:, n_obs])
+    local = canonicalise(histories, origin, phi, n_obs)
+    width = 1 << max(B - 1, 0).bit_length()
+    pad = width - B
+    if pad:
+        local = np.concatenate([local, np.repeat(local[-1:], pad, axis=0)])
+    if goals is None:
+        goal, mask = np.zeros((width, 3)), np.zeros((width,))
+    else:
         goals = np.asarray(goals, np.float64)
-        B = histories.shape[0]
-        origin, phi = frame_of(histories[:, n_obs])
-        local = canonicalise(histories, origin, phi, n_obs)
         c, s = np.cos(phi), np.sin(phi)
         dx, dy = goals[:, 0] - origin[:, 0], goals[:, 1] - origin[:, 1]
         goal = np.stack([c * dx + s * dy, -s * dx + c * dy, goals[:, 2]], axis=-1)
-        width = 1 << max(B - 1, 0).bit_length()
-        pad = width - B
         if pad:
-            local = np.concatenate([local, np.repeat(local[-1:], pad, axis=0)])
             goal = np.concatenate([goal, np.repeat(goal[-1:], pad, axis=0)])
-        net = self.networks[kind]
-        out = self._apply(net.params, jnp.asarray(local, jnp.float32), jnp.asarray(goal, jnp.float32),
-                          jnp.ones((width,), jnp.float32), self.stats[kind])
-        out = np.asarray(out[:B], np.float64)
-        return np.stack([uncanonicalise(out[b], origin[b], phi[b], float(histories[b, -1, 5])) for b in range(B)])
+        mask = np.ones((width,))
+    out = apply(params, jnp.asarray(local, jnp.float32), jnp.asarray(goal, jnp.float32),
+                jnp.asarray(mask, jnp.float32), stats)
+    out = np.asarray(out[:B], np.float64)
+    return np.stack([uncanonicalise(out[b], origin[b], phi[b], float(histories[b, -1, 5])) for b in range(B)])
 
 
 @dataclass
@@ -242,17 +251,13 @@ class ObservedHuman:
     held: str | None = None
 
 
-def observe_recording(recording: Recording, frame: int, config: PredictConfig,
-                      segment: TaskSegment | None = None) -> ObservedHuman:
-    """The recorded human at ``frame``: its last ``1 + n_obs`` poses, the objects, and (with ``segment``) the
-    segment's object it carries at ``frame``."""
+def observe_recording(recording: Recording, frame: int, config: PredictConfig) -> ObservedHuman:
+    """The recorded human at ``frame``: its last ``1 + n_obs`` poses and the objects (nothing held; a
+    :func:`segment_job` sets the object carried from its task instance)."""
     w = config.windows
     history = observed_history(recording, frame, w.observed_steps, w.frame_step)
     objects = {o: np.asarray(recording.objects[o][frame, :3], float) for o in fmt.MOVABLE_OBJECTS}
-    held = None
-    if segment is not None:
-        held = next((c.obj for c in segment.carries if c.start <= frame <= c.end), None)
-    return ObservedHuman(history, objects, dict(recording.fixed_offsets), held)
+    return ObservedHuman(history, objects, dict(recording.fixed_offsets))
 
 
 class _Rollout:
@@ -535,9 +540,9 @@ def segment_job(bundle: ModelBundle, recording: Recording, segment: TaskSegment,
                 scene: Scene) -> PredictionJob:
     """The prediction of the rest of ``segment`` from the recorded human at ``frame`` (its poses, the object
     it carries, where the objects are): :func:`predict.features.task_instance_at`."""
-    observed = observe_recording(recording, frame, bundle.config, segment)
     instance = task_instance_at(recording, segment, scene, frame)
-    observed = ObservedHuman(observed.history, observed.objects, observed.fixed_offsets, instance.held or None)
+    # the carried object is the instance's (not re-derived from the segment's carries)
+    observed = replace(observe_recording(recording, frame, bundle.config), held=instance.held or None)
     return PredictionJob(observed, instance, scene, seed, recording.name, int(frame), int(segment.end))
 
 
