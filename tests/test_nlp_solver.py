@@ -144,6 +144,41 @@ def test_compaction_equals_no_compaction():
         assert a.iterations == b.iterations
 
 
+def test_sorted_rounds_equal_one_call_and_padding_is_inert():
+    """On CPUs a batch wider than a lane chunk is solved in one call with the running lanes sorted first
+    every ``chunk_iterations`` steps and finished chunks skipped: every problem's result equals its
+    solve alone (one uncompacted call), whatever its lane, and padding lanes (``live``) change nothing."""
+    problems = list(ref.skeleton_instances())[:7]
+    plain = [ref.solve_alone(p, replace(ref.FAST, homotopy=False)) for p in problems]
+    its = sorted(s.iterations for s in plain)
+    assert its[0] < its[-1] and its[-1] > 2  # the lanes finish at different steps: the sort permutes them
+    for order in (range(7), range(6, -1, -1)):
+        chosen = [problems[i] for i in order]
+        count = solver.compiled_variants()
+        sorted_ = solve_problems(chosen, SolverOptions(chunk_iterations=2, homotopy=False), bucket=ref.SMALL,
+                                 batch_size=16)
+        for a, i in zip(sorted_, order):
+            assert_same(a, plain[i], atol=1e-6, what=a.id)
+            assert a.iterations == plain[i].iterations
+    assert solver.compiled_variants() == count  # the second order reused the compiled solver
+
+
+def test_skipping_chunks_computes_active_chunks_only():
+    """``skipping_chunks``: the active lanes' outputs equal the plain map's; chunks without an active lane
+    are not computed (their outputs are zeros, where the function would give ones)."""
+    import jax.numpy as jnp
+
+    from lgpjax.nlp.newton import skipping_chunks
+
+    x = jnp.arange(12.0).reshape(12, 1)
+    active = jnp.zeros(12, bool).at[1].set(True).at[9].set(True)
+    out = skipping_chunks(lambda a: a * 2.0 + 1.0, (x,), active, 4)
+    expect = np.asarray(x) * 2.0 + 1.0
+    assert np.array_equal(np.asarray(out[0:4]), expect[0:4])  # chunk 0 holds lane 1: computed whole
+    assert np.array_equal(np.asarray(out[8:12]), expect[8:12])
+    assert np.array_equal(np.asarray(out[4:8]), np.zeros((4, 1)))  # no active lane: skipped
+
+
 def test_repeated_calls_and_traced_options_do_not_recompile():
     p = ref.skeleton_instances()[1]
     first = ref.solve_alone(p)

@@ -75,16 +75,51 @@ class SolverState(NamedTuple):
     inner: Array  # [] int, Newton steps taken in the current outer iteration
 
 
-def per_problem(static: SolverStatic, fn, *args):
-    """``fn`` mapped over the leading (batch) axis of ``args``: in chunks of ``static.chunk_lanes``
-    problems with ``lax.map`` (each chunk ``vmap``ped), or all at once with ``vmap`` (chunk 0, or a
-    batch no wider than a chunk). None picks 4 on CPUs and 0 on GPUs."""
-    chunk = static.chunk_lanes
-    if chunk is None:
-        chunk = 0 if jax.default_backend() == "gpu" else 4
+def lane_chunk(static: SolverStatic) -> int:
+    """The lanes per chunk of :func:`per_problem`: ``static.chunk_lanes``, or for None 4 on CPUs and 0
+    (the whole batch at once) on GPUs."""
+    if static.chunk_lanes is not None:
+        return static.chunk_lanes
+    return 0 if jax.default_backend() == "gpu" else 4
+
+
+def skipping_chunks(fn, args, active: Array, chunk: int):
+    """``fn`` (a function of a batch) over consecutive chunks of ``chunk`` lanes (``lax.map``), where a
+    chunk with no ``active`` lane is not computed: its outputs are zeros.
+
+    On CPUs a ``lax.cond`` inside the sequential map runs only its taken branch, so the cost
+    follows the number of chunks holding an active lane; with the active lanes gathered
+    first (:func:`lgpjax.nlp.solver` sorts them between rounds) that is ``ceil(active / chunk)``
+    at one compiled batch width. The width must be a multiple of ``chunk``.
+    """
+    width = active.shape[0]
+    n = width // chunk
+    xs = jax.tree.map(lambda a: a.reshape((n, chunk) + a.shape[1:]), args)
+    shape = jax.eval_shape(fn, *jax.tree.map(lambda a: a[0], xs))
+
+    def zeros(_):
+        return jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shape)
+
+    def body(item):
+        on, x = item
+        return jax.lax.cond(jnp.any(on), lambda x: fn(*x), zeros, x)
+
+    out = jax.lax.map(body, (active.reshape(n, chunk), xs))
+    return jax.tree.map(lambda o: o.reshape((width,) + o.shape[2:]), out)
+
+
+def per_problem(static: SolverStatic, fn, *args, active: Array | None = None):
+    """``fn`` mapped over the leading (batch) axis of ``args``: in chunks of :func:`lane_chunk` problems
+    with ``lax.map`` (each chunk ``vmap``ped), or all at once with ``vmap`` (chunk 0, or a batch no
+    wider than a chunk). With ``active`` (``bool [N]``) a chunk without an active lane is skipped
+    (:func:`skipping_chunks`): the outputs of inactive lanes are then meaningless (zeros where
+    their whole chunk is inactive) and the caller must not use them."""
+    chunk = lane_chunk(static)
     width = jax.tree.leaves(args)[0].shape[0]
     if chunk == 0 or width <= chunk:
         return jax.vmap(fn)(*args)
+    if active is not None and width % chunk == 0:
+        return skipping_chunks(jax.vmap(fn), args, active, chunk)
     return jax.lax.map(lambda a: fn(*a), args, batch_size=chunk)
 
 
@@ -150,8 +185,9 @@ class _Accepted(NamedTuple):
     merit: Array  # [N]
 
 
-def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, static: SolverStatic):
-    """``x + alpha dx`` and its merit, from distances without derivatives (a rejected candidate needs none)."""
+def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, static: SolverStatic, active: Array):
+    """``x + alpha dx`` and its merit, from distances without derivatives (a rejected candidate needs none);
+    meaningless for the lanes not ``active`` (their chunks may be skipped, :func:`per_problem`)."""
     low = jnp.float32 if static.distance_dtype == "float32" else None
 
     def one(s, p, d, a):
@@ -160,7 +196,7 @@ def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, st
         geom = derivatives.geometry(x, p, planes, derivatives=False, method=static.distance_method, dtype=low)
         return x, derivatives.merit_value(x, geom, multipliers(s), p, planes)
 
-    return per_problem(static, one, st, batch, dx, alpha)
+    return per_problem(static, one, st, batch, dx, alpha, active=active)
 
 
 def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic) -> _Accepted:
@@ -181,7 +217,7 @@ def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, s
 
     def body(c):
         alpha = jnp.where(c.found | (c.k == 0), c.alpha, 0.5 * c.alpha)
-        x, merit = _candidate(st, batch, dx, alpha, static)
+        x, merit = _candidate(st, batch, dx, alpha, static, running & ~c.found)
         new = _Search(c.k + 1, alpha, test(merit, alpha), x, merit)
         keep = lambda old, nw: jnp.where(c.found.reshape(c.found.shape + (1,) * (old.ndim - 1)), old, nw)  # noqa: E731
         return jax.tree.map(keep, c, new)._replace(k=c.k + 1)
@@ -194,7 +230,7 @@ def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, s
         geom = geometry_of(x, p, static)
         return geom, derivatives.merit_value(x, geom, multipliers(s), p, derivatives.disc_planes(p))
 
-    geom, merit = per_problem(static, accepted, st, batch, ls.x)
+    geom, merit = per_problem(static, accepted, st, batch, ls.x, active=running & ls.found)
     return _Accepted(ls.alpha, ls.found, ls.x, geom, jnp.where(ls.found, merit, ls.merit))
 
 
@@ -218,10 +254,27 @@ def resolve_linear_solver(static: SolverStatic, width: int) -> str:
     return "steps" if width >= AUTO_STEPS_WIDTH else "scan"
 
 
-def solve_bands(D: Array, L1: Array, L2: Array, rhs: Array, static: SolverStatic) -> Array:
+SOLVE_LANES = (8, 4)
+"""Chunk widths of the linear solve when its chunks are skipped (:func:`solve_bands` with ``active``):
+the first that divides the batch width. The per-step recursion costs about the same per lane in
+chunks of 16 as over 64 lanes at once (measured on 2 CPU cores: 0.22 against 0.39 ms per lane of
+512 steps), so chunking loses nothing and lets finished chunks be skipped."""
+
+
+def solve_bands(D: Array, L1: Array, L2: Array, rhs: Array, static: SolverStatic, active: Array | None = None) -> Array:
     """The banded Newton solve of a batch in the static ``linear_solver`` (:mod:`lgpjax.nlp.banded`,
-    :mod:`lgpjax.nlp.banded_kernel`; ``"kernel"`` runs in Pallas' interpreter off GPU)."""
-    method = resolve_linear_solver(static, rhs.shape[0])
+    :mod:`lgpjax.nlp.banded_kernel`; ``"kernel"`` runs in Pallas' interpreter off GPU).
+
+    With ``active`` on a CPU (``linear_solver="auto"``, lanes in chunks) the batch is solved in
+    chunks of :data:`SOLVE_LANES` lanes by the per-step recursion, skipping the chunks without an
+    active lane (:func:`skipping_chunks`; their solutions are zeros)."""
+    width = rhs.shape[0]
+    lanes = next((c for c in SOLVE_LANES if width > c and width % c == 0), None)
+    if active is not None and lanes and static.linear_solver == "auto" and lane_chunk(static) > 0:
+        def steps(D, L1, L2, r):
+            return banded_kernel.solve_banded_batch_steps(D, L1, L2, r, "steps", interpret=True, unroll=STEPS_UNROLL)
+        return skipping_chunks(steps, (D, L1, L2, rhs), active, lanes)
+    method = resolve_linear_solver(static, width)
     if method in ("kernel", "steps"):
         interpret = jax.default_backend() != "gpu"
         unroll = static.scan_unroll if static.linear_solver != "auto" else STEPS_UNROLL
@@ -233,12 +286,18 @@ def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic
     """One damped Newton step of every problem of a batch (no-op for problems that are done).
 
     Assembly is ``vmap``ped per problem; the banded solve runs on the whole batch at once,
-    batch-last (:func:`lgpjax.nlp.banded.solve_banded_batch`); then :func:`line_search`.
+    batch-last (:func:`lgpjax.nlp.banded.solve_banded_batch`), or on CPUs in chunks of lanes;
+    then :func:`line_search`. Chunks of lanes that take no step are skipped (:func:`per_problem`).
     """
+    running = ~st.done & ~st.inner_done
     with jax.named_scope("assembly"):
-        D, L1, L2, grad = per_problem(static, lambda s, p: damped_system(s, p, static), st, batch)
+        D, L1, L2, grad = per_problem(static, lambda s, p: damped_system(s, p, static), st, batch, active=running)
+        # lanes that take no step: the identity system (dx = 0), whatever their skipped chunk left
+        D = jnp.where(running[:, None, None, None], D, jnp.eye(2, dtype=D.dtype))
+        L1, L2 = (jnp.where(running[:, None, None, None], L, 0.0) for L in (L1, L2))
+        grad = jnp.where(running[:, None, None], grad, 0.0)
     with jax.named_scope("linear_solve"):
-        dx = -solve_bands(D, L1, L2, grad, static)
+        dx = -solve_bands(D, L1, L2, grad, static, active=running)
     slope = jnp.sum(grad * dx, axis=(1, 2))
     with jax.named_scope("line_search"):
         ls = line_search(st, batch, dx, slope, static)

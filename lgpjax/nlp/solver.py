@@ -48,6 +48,7 @@ from lgpjax.nlp.multistart import expand_starts
 from lgpjax.nlp.newton import (
     SolverState,
     init_state,
+    lane_chunk,
     newton_step_batch,
     outer_update,
     per_problem,
@@ -101,7 +102,7 @@ def tick_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic, prm: 
 
     def update(st):
         with jax.named_scope("outer_update"):
-            new = per_problem(static, lambda s, p: outer_update(s, p, prm), st, batch)
+            new = per_problem(static, lambda s, p: outer_update(s, p, prm), st, batch, active=end)
         new = new._replace(inner=jnp.zeros_like(new.inner),
                            inner_done=new.done | (new.outer >= static.outer_iterations))
         mask = lambda a: end.reshape(end.shape + (1,) * (a.ndim - 1))  # noqa: E731
@@ -174,7 +175,7 @@ def _finish_jit(state: SolverState, batch: ProblemBatch, prm: SolverParams, stat
 
 def compiled_variants() -> int:
     """Number of compiled variants of the solver's jitted functions (for no-recompile checks)."""
-    return sum(f._cache_size() for f in (_solve_jit, _init_jit, _ticks_jit, _finish_jit, _compact_jit, _store_jit))
+    return sum(f._cache_size() for f in (_solve_jit, _solve_sorted_jit, _init_jit, _ticks_jit, _finish_jit, _compact_jit, _store_jit))
 
 
 def _check_blocks(batch: ProblemBatch, options: SolverOptions) -> None:
@@ -214,6 +215,41 @@ def _store_jit(final: SolverState, state: SolverState, lanes: Array) -> SolverSt
     return jax.tree.map(lambda f, s: f.at[idx].set(s, mode="drop"), final, state)
 
 
+@partial(jax.jit, static_argnums=(3, 4))
+def _solve_sorted_jit(batch: ProblemBatch, prm: SolverParams, live: Array, static: SolverStatic,
+                      round_ticks: int) -> BatchSolution:
+    """The whole solve in one call at one width, the running lanes gathered first every ``round_ticks``.
+
+    Rounds of up to ``round_ticks`` batch steps; after each the lanes (state and problem data)
+    are permuted so that the running ones come first (a stable sort on ``inner_done``). The
+    per-lane work runs in chunks of lanes that are skipped when none of their lanes runs
+    (:func:`lgpjax.nlp.newton.per_problem`), so a round costs about ``ceil(running / chunk)``
+    chunks, without compiling smaller widths. Lanes where ``live`` is False (padding) start done.
+    At the end the lanes are put back in their order.
+    """
+    prm = _params(prm, batch.init.dtype)
+    state = per_problem(static, lambda p: init_state(p, prm, static), batch)
+    state = state._replace(done=state.done | ~live, inner_done=state.inner_done | ~live)
+    budget = max_ticks(static)
+
+    def cond(carry):
+        t, st, _, _ = carry
+        return (t < budget) & jnp.any(~st.inner_done)
+
+    def body(carry):
+        t, st, b, lanes = carry
+        ticks = jnp.minimum(round_ticks, budget - t)
+        st = run_ticks(st, b, static, prm, ticks)
+        order = jnp.argsort(st.inner_done, stable=True)
+        take_ = lambda a: a[order]  # noqa: E731
+        return t + ticks, jax.tree.map(take_, st), jax.tree.map(take_, b), lanes[order]
+
+    lanes = jnp.arange(batch.init.shape[0], dtype=jnp.int32)
+    _, state, _, lanes = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), state, batch, lanes))
+    state = jax.tree.map(lambda a: a[jnp.argsort(lanes)], state)
+    return jax.vmap(lambda s, p: finish(s, p, prm))(state, batch)
+
+
 def _solve_compacting(batch: ProblemBatch, options: SolverOptions, mesh=None) -> BatchSolution:
     """:func:`solve` in chunks of ``options.chunk_iterations`` batch steps, compacting on the device between chunks.
 
@@ -245,31 +281,48 @@ def _solve_compacting(batch: ProblemBatch, options: SolverOptions, mesh=None) ->
     return _finish_jit(final, batch, prm, static)
 
 
-def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions(), *, mesh=None) -> BatchSolution:
+def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions(), *, mesh=None,
+          live: int | None = None) -> BatchSolution:
     """Solve a padded batch with the jitted, vmapped solver.
 
-    With ``options.chunk_iterations`` (the default) the solve runs in chunks of that many
-    batch-level Newton steps and the problems still running are compacted into a smaller
-    batch between chunks; the results are those of the uncompacted solve up to rounding
-    (``chunk_iterations=None``, or a batch of one: one call, as :func:`solve_device`).
+    With ``options.chunk_iterations`` (the default) the problems still running are regrouped
+    every ``chunk_iterations`` batch-level Newton steps, so that finished problems stop costing:
+
+    * on CPUs (lanes in chunks, :func:`lgpjax.nlp.newton.lane_chunk` > 0, no mesh) in one call
+      at one width: the running lanes are sorted first and the chunks without a running lane
+      are skipped (:func:`_solve_sorted_jit`; one compiled variant per bucket and width);
+    * otherwise (GPUs, a mesh) by compaction into a smaller batch (a power of two) between
+      calls (:func:`_solve_compacting`).
+
+    The results are those of the uncompacted solve up to rounding (``chunk_iterations=None``,
+    or a batch of one: one call, as :func:`solve_device`).
 
     Args:
       batch: host (numpy) or device batch from :func:`lgpjax.nlp.batch.build_batch`.
       options: solver configuration; ``options.block_size`` must divide the padded steps.
       mesh: optional one-axis device mesh (:func:`lgpjax.nlp.sharding.batch_mesh`): the
         batch is split over its devices (its size must be a multiple of the device count).
+      live: the first ``live`` lanes are problems, the rest padding that need not be solved
+        (their results are meaningless); None: every lane.
 
     Returns:
       :class:`BatchSolution` of device arrays (float64 when ``options.dtype == "float64"``).
     """
     _check_blocks(batch, options)
-    if mesh is not None and batch.init.shape[0] % mesh.devices.size:
-        raise ConfigError(f"a batch of {batch.init.shape[0]} problems cannot be split over {mesh.devices.size} devices")
+    width = batch.init.shape[0]
+    if mesh is not None and width % mesh.devices.size:
+        raise ConfigError(f"a batch of {width} problems cannot be split over {mesh.devices.size} devices")
+    if live is not None and not 1 <= live <= width:
+        raise ConfigError(f"live={live} must be between 1 and the batch width {width}")
     with jax.enable_x64(options.dtype == "float64"):
         device_batch = to_device(batch, options.dtype)
-        if options.chunk_iterations is None or batch.init.shape[0] == 1:
+        if options.chunk_iterations is None or width == 1:
             placed = device_batch if mesh is None else shard(device_batch, mesh)
             return _solve_jit(placed, options.params(), options.static)
+        chunk = lane_chunk(options.static)
+        if mesh is None and 0 < chunk < width:
+            mask = jnp.arange(width) < (width if live is None else live)
+            return _solve_sorted_jit(device_batch, options.params(), mask, options.static, options.chunk_iterations)
         return _solve_compacting(device_batch, options, mesh)
 
 
@@ -337,7 +390,7 @@ def solve_problems(
     for lo in range(0, n, width):  # a fixed width too narrow for the homotopy starts: several calls of it
         index = np.arange(lo, min(lo + width, n))
         batch = take(host, np.concatenate([index, np.zeros(width - index.size, int)]))
-        parts.append(jax.device_get(solve(batch, options, mesh=mesh)))
+        parts.append(jax.device_get(solve(batch, options, mesh=mesh, live=index.size)))
     out = jax.tree.map(lambda *a: np.concatenate(a), *parts) if len(parts) > 1 else parts[0]
     elapsed = (time.perf_counter() - start) / len(problems)
     results: list[NLPSolution | None] = [None] * len(problems)
