@@ -146,7 +146,7 @@ def test_compaction_equals_no_compaction():
 
 def test_sorted_rounds_equal_one_call_and_padding_is_inert():
     """On CPUs a batch wider than a lane chunk is solved in one call with the running lanes sorted first
-    every ``chunk_iterations`` steps and finished chunks skipped: every problem's result equals its
+    every ``sort_iterations`` steps and finished chunks skipped: every problem's result equals its
     solve alone (one uncompacted call), whatever its lane, and padding lanes (``live``) change nothing."""
     problems = list(ref.skeleton_instances())[:7]
     plain = [ref.solve_alone(p, replace(ref.FAST, homotopy=False)) for p in problems]
@@ -155,7 +155,7 @@ def test_sorted_rounds_equal_one_call_and_padding_is_inert():
     for order in (range(7), range(6, -1, -1)):
         chosen = [problems[i] for i in order]
         count = solver.compiled_variants()
-        sorted_ = solve_problems(chosen, SolverOptions(chunk_iterations=2, homotopy=False), bucket=ref.SMALL,
+        sorted_ = solve_problems(chosen, SolverOptions(sort_iterations=2, homotopy=False), bucket=ref.SMALL,
                                  batch_size=16)
         for a, i in zip(sorted_, order):
             assert_same(a, plain[i], atol=1e-6, what=a.id)

@@ -83,9 +83,10 @@ def lane_chunk(static: SolverStatic) -> int:
     return 0 if jax.default_backend() == "gpu" else 4
 
 
-def skipping_chunks(fn, args, active: Array, chunk: int):
+def skipping_chunks(fn, args, active: Array, chunk: int, otherwise=None):
     """``fn`` (a function of a batch) over consecutive chunks of ``chunk`` lanes (``lax.map``), where a
-    chunk with no ``active`` lane is not computed: its outputs are zeros.
+    chunk with no ``active`` lane is not computed: its outputs are zeros, or ``otherwise(*chunk_args)``
+    (of the same structure as ``fn``'s) when given.
 
     On CPUs a ``lax.cond`` inside the sequential map runs only its taken branch, so the cost
     follows the number of chunks holding an active lane; with the active lanes gathered
@@ -97,7 +98,9 @@ def skipping_chunks(fn, args, active: Array, chunk: int):
     xs = jax.tree.map(lambda a: a.reshape((n, chunk) + a.shape[1:]), args)
     shape = jax.eval_shape(fn, *jax.tree.map(lambda a: a[0], xs))
 
-    def zeros(_):
+    def zeros(x):
+        if otherwise is not None:
+            return otherwise(*x)
         return jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shape)
 
     def body(item):

@@ -80,10 +80,15 @@ class SolverOptions:
         chunks of 4 against 60-110 ms for the whole batch at once); 0: the whole batch at once
         (``vmap``); None: 4 on CPUs, 0 on GPUs.
       step_multiple: padded horizons are multiples of this (shape buckets; host side).
-      chunk_iterations: :func:`lgpjax.nlp.solver.solve` runs the batch-level loop in chunks
-        of this many Newton steps and, between chunks, gathers the problems still running
-        into a smaller batch (a power of two), so that the few problems needing the whole
-        budget run at small width. None: one call for the whole solve.
+      chunk_iterations: :func:`lgpjax.nlp.solver.solve` regroups the problems still running
+        during the solve, so that finished ones stop costing (None: no regrouping, one call
+        running every lane to the end). On CPUs (lanes in chunks, no mesh) the running lanes are
+        sorted first every ``sort_iterations`` steps inside one call and chunks without a
+        running lane are skipped; otherwise (GPUs, a mesh) the batch-level loop runs in calls of
+        this many Newton steps and, between them, the running problems are gathered into a
+        smaller batch (a power of two).
+      sort_iterations: on CPUs, Newton steps between two sorts of the running lanes (see
+        ``chunk_iterations``; measured on 64 mixed NLPs: 4 best, 2 and 8 within 10 %).
       starts: multi-start: every problem is solved from this many initialisations in the
         same batch (the given / default path and ``starts - 1`` detours,
         :mod:`lgpjax.nlp.multistart`) and the best feasible result is kept.
@@ -122,6 +127,7 @@ class SolverOptions:
     chunk_lanes: int | None = None
     step_multiple: int = 64
     chunk_iterations: int | None = 32
+    sort_iterations: int = 4
     starts: int = 1
     homotopy: bool = True
     tol: float = DEFAULT_TOL
@@ -139,7 +145,7 @@ class SolverOptions:
             return ConfigError(f"SolverOptions.{name} must be {expected}, got {value!r}")
 
         for name in ("outer_iterations", "inner_iterations", "line_search_steps", "block_size", "step_multiple",
-                     "scan_unroll", "starts"):
+                     "scan_unroll", "starts", "sort_iterations"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise bad(name, value, "an integer >= 1")

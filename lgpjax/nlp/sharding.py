@@ -73,3 +73,11 @@ def batch_width(n: int, mesh=None) -> int:
     if per <= WIDTH_STEP:
         return padded_width(n, mesh)
     return d * WIDTH_STEP * -(-per // WIDTH_STEP)
+
+
+def sorted_width(n: int) -> int:
+    """The width of a CPU sorted solve (:func:`lgpjax.nlp.solver.solve` on CPUs) of ``n`` problems: the
+    smallest power of two from 8 holding them. Padding lanes start finished and their lane chunks are
+    skipped, but the per-step masks still run over every lane (measured on 2 CPU cores: 64 NLPs in 128
+    lanes cost 1.29x their cost in 64); powers of two keep that under 2x and the widths of a run few."""
+    return max(8, padded_width(n))

@@ -55,7 +55,7 @@ from lgpjax.nlp.newton import (
 )
 from lgpjax.nlp.options import SolverOptions, SolverParams, SolverStatic
 from lgpjax.nlp.problem import Multipliers, NLPProblem, NLPSolution, problem_warnings, validate_problem
-from lgpjax.nlp.sharding import batch_width, padded_width, shard
+from lgpjax.nlp.sharding import batch_width, padded_width, shard, sorted_width
 
 Array = jax.Array
 
@@ -215,20 +215,37 @@ def _store_jit(final: SolverState, state: SolverState, lanes: Array) -> SolverSt
     return jax.tree.map(lambda f, s: f.at[idx].set(s, mode="drop"), final, state)
 
 
+def _sort_pays(finished: Array, chunk: int) -> Array:
+    """Sorting the running lanes first would leave fewer chunks of ``chunk`` lanes to compute: the chunks
+    holding a running lane outnumber ``ceil(running / chunk)``."""
+    running = ~finished
+    chunks = jnp.sum(jnp.any(running.reshape(-1, chunk), axis=1))
+    return chunks > (jnp.sum(running) + chunk - 1) // chunk
+
+
+def _running_first(st: SolverState, batch: ProblemBatch, lanes: Array):
+    """State, problems and lane numbers permuted so that the running lanes come first (stable)."""
+    order = jnp.argsort(st.inner_done, stable=True)
+    take_ = lambda a: a[order]  # noqa: E731
+    return jax.tree.map(take_, st), jax.tree.map(take_, batch), lanes[order]
+
+
 @partial(jax.jit, static_argnums=(3, 4))
 def _solve_sorted_jit(batch: ProblemBatch, prm: SolverParams, live: Array, static: SolverStatic,
                       round_ticks: int) -> BatchSolution:
     """The whole solve in one call at one width, the running lanes gathered first every ``round_ticks``.
 
-    Rounds of up to ``round_ticks`` batch steps; after each the lanes (state and problem data)
-    are permuted so that the running ones come first (a stable sort on ``inner_done``). The
+    Rounds of up to ``round_ticks`` batch steps; after each, when that leaves fewer chunks to
+    compute (:func:`_sort_pays`), the lanes (state and problem data) are permuted so that the
+    running ones come first (a stable sort on ``inner_done``). The
     per-lane work runs in chunks of lanes that are skipped when none of their lanes runs
     (:func:`lgpjax.nlp.newton.per_problem`), so a round costs about ``ceil(running / chunk)``
     chunks, without compiling smaller widths. Lanes where ``live`` is False (padding) start done.
     At the end the lanes are put back in their order.
     """
     prm = _params(prm, batch.init.dtype)
-    state = per_problem(static, lambda p: init_state(p, prm, static), batch)
+    chunk = lane_chunk(static)
+    state = per_problem(static, lambda p: init_state(p, prm, static), batch, active=live)
     state = state._replace(done=state.done | ~live, inner_done=state.inner_done | ~live)
     budget = max_ticks(static)
 
@@ -240,9 +257,7 @@ def _solve_sorted_jit(batch: ProblemBatch, prm: SolverParams, live: Array, stati
         t, st, b, lanes = carry
         ticks = jnp.minimum(round_ticks, budget - t)
         st = run_ticks(st, b, static, prm, ticks)
-        order = jnp.argsort(st.inner_done, stable=True)
-        take_ = lambda a: a[order]  # noqa: E731
-        return t + ticks, jax.tree.map(take_, st), jax.tree.map(take_, b), lanes[order]
+        return (t + ticks,) + jax.lax.cond(_sort_pays(st.inner_done, chunk), _running_first, lambda *c: c, st, b, lanes)
 
     lanes = jnp.arange(batch.init.shape[0], dtype=jnp.int32)
     _, state, _, lanes = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), state, batch, lanes))
@@ -281,18 +296,24 @@ def _solve_compacting(batch: ProblemBatch, options: SolverOptions, mesh=None) ->
     return _finish_jit(final, batch, prm, static)
 
 
+def _sorts(options: SolverOptions, mesh, width: int) -> bool:
+    """A batch of ``width`` lanes is solved by :func:`_solve_sorted_jit` (CPU lanes in chunks, no mesh)."""
+    return options.chunk_iterations is not None and mesh is None and 0 < lane_chunk(options.static) < width
+
+
 def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions(), *, mesh=None,
           live: int | None = None) -> BatchSolution:
     """Solve a padded batch with the jitted, vmapped solver.
 
     With ``options.chunk_iterations`` (the default) the problems still running are regrouped
-    every ``chunk_iterations`` batch-level Newton steps, so that finished problems stop costing:
+    during the solve, so that finished problems stop costing:
 
     * on CPUs (lanes in chunks, :func:`lgpjax.nlp.newton.lane_chunk` > 0, no mesh) in one call
-      at one width: the running lanes are sorted first and the chunks without a running lane
-      are skipped (:func:`_solve_sorted_jit`; one compiled variant per bucket and width);
+      at one width: every ``sort_iterations`` steps the running lanes are sorted first, and the
+      chunks without a running lane are skipped (:func:`_solve_sorted_jit`; one compiled variant
+      per bucket and width);
     * otherwise (GPUs, a mesh) by compaction into a smaller batch (a power of two) between
-      calls (:func:`_solve_compacting`).
+      calls of ``chunk_iterations`` steps (:func:`_solve_compacting`).
 
     The results are those of the uncompacted solve up to rounding (``chunk_iterations=None``,
     or a batch of one: one call, as :func:`solve_device`).
@@ -319,10 +340,9 @@ def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions(), *, mesh
         if options.chunk_iterations is None or width == 1:
             placed = device_batch if mesh is None else shard(device_batch, mesh)
             return _solve_jit(placed, options.params(), options.static)
-        chunk = lane_chunk(options.static)
-        if mesh is None and 0 < chunk < width:
+        if _sorts(options, mesh, width):
             mask = jnp.arange(width) < (width if live is None else live)
-            return _solve_sorted_jit(device_batch, options.params(), mask, options.static, options.chunk_iterations)
+            return _solve_sorted_jit(device_batch, options.params(), mask, options.static, options.sort_iterations)
         return _solve_compacting(device_batch, options, mesh)
 
 
@@ -381,7 +401,12 @@ def solve_problems(
     expanded, owner = expand_starts(problems, options.starts, options.homotopy)
     bucket = bucket_for(expanded, options.step_multiple) if bucket is None else bucket
     n = len(expanded)
-    width = batch_width(n, mesh) if batch_size is None else int(batch_size)
+    if batch_size is not None:
+        width = int(batch_size)
+    elif _sorts(options, mesh, n):
+        width = sorted_width(n)
+    else:
+        width = batch_width(n, mesh)
     if width < len(problems) * options.starts:
         raise ConfigError(f"batch_size={batch_size} cannot hold {len(problems) * options.starts} problems "
                           f"({len(problems)} x {options.starts} starts)")
