@@ -12,7 +12,10 @@ Runs, in the same process and on the same machine:
    time; ranking stays the batched cost evaluation).
 
 The batched run goes first, so the baseline profits from every shape the batched run
-already compiled (the comparison is conservative). Each run's wall time is split into
+already compiled (the comparison is conservative); each run prints how many solver and
+ranking variants it compiled that no earlier run had (with the persistent compilation cache
+filled by an earlier process, a "compile" is a load from that cache). Run it twice for the
+warm-cache numbers: the second process finds every shape in the cache. Each run's wall time is split into
 data (loading, tasks), search (deduction, symbolic checks and searches), ranking
 (candidate NLPs and ranking calls), NLP (re-solve NLPs and solver calls) and
 bookkeeping (execution, clearance checks, records). The device and host are printed and
@@ -49,7 +52,15 @@ TARGET_CPU_S = 600.0
 TARGET_GPU_S = 60.0
 
 
+def compiled_variants() -> int:
+    """Compiled variants of the solver's and the ranking's jitted functions in this process so far."""
+    from lgpjax.nlp import ranking, solver
+
+    return solver.compiled_variants() + ranking.ranking_cost._cache_size()
+
+
 def _run(config: ExperimentConfig, out: Path, batched: bool, limit, profile: str | None) -> dict:
+    variants_before = compiled_variants()
     timers = Timers()
     trace = contextlib.nullcontext()
     if profile:
@@ -63,7 +74,8 @@ def _run(config: ExperimentConfig, out: Path, batched: bool, limit, profile: str
     wall = time.perf_counter() - start
     modes = {m: {k: row[k] for k in ("n_segments", "success_rate", "task_time_reduction", "path_ratio", "replans")}
              for m, row in summary["modes"].items()}
-    return {"wall_s": wall, "stages": timers.to_json(), "modes": modes}
+    return {"wall_s": wall, "stages": timers.to_json(), "modes": modes,
+            "new_compiled_variants": compiled_variants() - variants_before}
 
 
 def main(argv=None) -> int:
@@ -100,7 +112,7 @@ def main(argv=None) -> int:
     for name, row in rows.items():
         calls = row["stages"]
         print(f"{name}: {calls['rank_calls']} ranking calls ({calls['ranked']} NLPs), {calls['solve_calls']} solver "
-              f"calls ({calls['solved']} NLPs)")
+              f"calls ({calls['solved']} NLPs); {row['new_compiled_variants']} compiled variants new in this run")
         for mode, m in row["modes"].items():
             rate = "-" if m["success_rate"] is None else f"{100 * m['success_rate']:.1f} %"
             print(f"  {mode}: {m['n_segments']} segments, success {rate}")

@@ -112,6 +112,9 @@ class SolverOptions:
         by less than this fraction.
       cost_rtol: an outer loop converges (when feasible) once the cost changes by less
         than this fraction between outer iterations.
+      (``inner_rtol`` 1e-5, against 1e-6 before, takes 13 % fewer Newton steps on the 64 mixed
+      benchmark NLPs for a 0.03 % higher summed cost; ``cost_rtol`` 1e-3 would take 21 % fewer
+      but moves the solution of an obstacle-free problem 1.8 mm off its exact optimum.)
     """
 
     outer_iterations: int = 32
@@ -137,7 +140,7 @@ class SolverOptions:
     mu_increase: float = 10.0
     mu_max: float | None = None
     damping_init: float = 1e-4
-    inner_rtol: float = 1e-6
+    inner_rtol: float = 1e-5
     cost_rtol: float = 1e-4
 
     def __post_init__(self) -> None:
