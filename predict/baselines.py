@@ -10,9 +10,10 @@ can) the sequence of objects it carries with each carry's start step:
   observed ``cv_window_s`` seconds; no objects;
 * ``nearest_object``: the remaining task as straight walks at the mean walking speed
   ``v̄`` of ``rollout.walk_speed_range``: to ``reach_distance`` from the nearest remaining
-  object (one still away from its goal location), a ``dwell_s`` pick, to the edge of the
-  object's goal location, a ``dwell_s`` place, again (an object carried now goes to its
-  goal first); objects in that order;
+  object (one still away from its goal location; equally near objects, such as the ones of a
+  shelf column, which share their ``(x, y)``, by name, never by the recorded order), a
+  ``dwell_s`` pick, to the edge of the object's goal location, a ``dwell_s`` place, again (an
+  object carried now goes to its goal first); objects in that order;
 * ``unconditioned``: the pelvis network without a goal (``pelvis_nogoal``, its goal input
   held at zero) chained one second at a time from the observed poses; no objects;
 * ``goal_conditioned``: the hierarchy (:func:`predict.rollout.segment_job`: the task policy's
@@ -134,7 +135,9 @@ def _walk(start: np.ndarray, goal: np.ndarray, speed: float, dt: float = 0.1) ->
 def nearest_object(instance, scene: Scene, objects_xyz: Mapping[str, np.ndarray], here: np.ndarray, n: int,
                    speed: float, reach: float, dwell_s: float) -> Prediction:
     """Straight walks to the nearest remaining object, then its goal location (module docstring)."""
-    remaining = [o for o in instance.objects if o != instance.held and instance.initial[o] != instance.goal[o]]
+    # by name: a segment's objects come in the order of their recorded carries, which the baseline must not see when
+    # two objects are equally near (a shelf column holds its objects at one (x, y), one above the other)
+    remaining = sorted(o for o in instance.objects if o != instance.held and instance.initial[o] != instance.goal[o])
     path: list[np.ndarray] = []
     order: list[tuple[str, int]] = []
     pos = np.asarray(here, float)
@@ -338,7 +341,8 @@ def figure(report: dict, path) -> None:
     ax.set_xticklabels(["1 s", "3 s", "10 s", "whole task"])
     ax.set_xlabel("horizon")
     ax.set_ylabel("mean pelvis error over the horizon (m)")
-    ax.set_title(f"held-out {', '.join(sorted({r.split('_')[0] for r in report['test_recordings']}))}: "
+    participants = ", ".join(sorted({r.split("_")[0] for r in report["test_recordings"]}))
+    ax.set_title(f"{report.get('role', 'held-out')} {participants}: "
                  f"{report['moments']} prediction moments")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

@@ -81,6 +81,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     bl.add_argument("--every", type=float, default=5.0, help="seconds between prediction moments (default 5)")
     bl.add_argument("--seeds", type=int, default=2, help="seeds of the hierarchy per moment (default 2)")
     bl.add_argument("--max-segments", type=int, default=None, help="at most this many held-out segments")
+    bl.add_argument("--participants", default=None,
+                    help="comma-separated participants whose segments to predict instead of the held-out ones "
+                         "(a training participant, p6, validates settings without looking at the held-out one)")
     bl.add_argument("--methods", default=None,
                     help="comma-separated subset of constant_velocity, nearest_object, unconditioned, "
                          "goal_conditioned_one_plan, goal_conditioned (default: all)")
@@ -246,7 +249,16 @@ def _baselines(args) -> int:
     directory = resolve_data_dir(config.data_dir)
     check_outputs(outputs, [args.config, *_model_files(config), *dataset_files(directory)], flag="--out")
     dataset = load_dataset(directory)
-    _, test = split_participants(tuple(dataset), config.windows)
+    train, test = split_participants(tuple(dataset), config.windows)
+    if args.participants is not None:
+        wanted = [p for p in args.participants.split(",") if p]
+        known = sorted({n.split("_")[0] for n in dataset}, key=lambda p: (len(p), p))
+        unknown = [p for p in wanted if p not in known]
+        if not wanted or unknown:
+            raise ConfigError(f"--participants: {', '.join(unknown) or 'none given'} not in the dataset "
+                              f"(participants: {', '.join(known)})")
+        test = [n for n in dataset if n.split("_")[0] in wanted]
+    role = "held-out" if set(test).isdisjoint(train) else "validation (training participants)"
     bundle = ModelBundle.load(config)
     methods = tuple(args.methods.split(",")) if args.methods else METHODS
     unknown = [m for m in methods if m not in METHODS]
@@ -256,11 +268,12 @@ def _baselines(args) -> int:
     report = compare(bundle, dataset, test, settings, log=lambda s: print(s, file=sys.stderr), methods=methods)
     report["command"] = "lgpjax predict " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     report["data_dir"] = str(directory)
+    report["role"] = role
     make_output_dir(args.out)
     atomic_write_text(args.out / "predict_baselines.json", json.dumps(report, indent=1) + "\n")
     table = format_table(report)
     atomic_write_text(args.out / "predict_baselines.md",
-                      f"# Long-term prediction against baselines\n\n`{report['command']}`; held-out recordings "
+                      f"# Long-term prediction against baselines\n\n`{report['command']}`; {role} recordings "
                       f"{', '.join(report['test_recordings'])}; {report['moments']} prediction moments "
                       f"(every {args.every:g} s of {len(report['segments'])} segments), {args.seeds} seeds of the "
                       f"hierarchy each.\n\n{table}\n")

@@ -220,12 +220,18 @@ class RolloutConfig:
         looser than the training horizon because two- and three-person tasks have more objects than
         the one-person demonstrations, and a plan that misses its goal by one wasted action is useless.
       plan_samples: plans drawn from the policy per prediction; the one the human would walk least
-        for is kept (straight-line walks from the pelvis extrapolated ``lead_s`` ahead along its
-        observed velocity, each pick taking the nearest object of its kind at its location). 1 = the
-        first drawn plan.
+        for is kept (``predict.rollout.choose_plan``: straight-line walks from the pelvis extrapolated
+        ``lead_s`` ahead along its observed velocity, each pick taking the object of its kind at its
+        location with the least leg cost). 1 = the first drawn plan.
       lead_s: how far ahead (s) the observed pelvis velocity is extrapolated for that walking cost.
       walk_discount: the walking cost is ``sum_i walk_discount^i d_i`` over the plan's legs ``d_i``
         (1: the total walk; < 1 weighs the first legs most: people fetch what is near first).
+      first_pick_samples: beside the ``plan_samples`` draws, plans drawn per way the task can start with
+        a pick (each location and kind with an object to move; ``predict.rollout.first_picks``), the
+        policy going on from there: every object the human may go for first is then a candidate.
+      facing_weight: the first leg, from the observed human, costs ``d (1 + facing_weight (1 - cos
+        theta))``, ``theta`` the angle between where the human faces and the direction to the leg's
+        target (people turn to what they go for); 0: the plain distance.
     """
 
     walk_speed_range: tuple[float, float] = (1.0, 1.35)
@@ -238,8 +244,10 @@ class RolloutConfig:
     clearance: float = 0.05
     policy_horizon_slack: int = 8
     plan_samples: int = 16
-    lead_s: float = 1.0
+    lead_s: float = 0.0
     walk_discount: float = 0.5
+    first_pick_samples: int = 4
+    facing_weight: float = 0.5
 
     def __post_init__(self) -> None:
         _finite("rollout", self)
@@ -250,6 +258,10 @@ class RolloutConfig:
         if not isinstance(self.plan_samples, int) or self.plan_samples < 1 or self.lead_s < 0:
             raise ConfigError(f"rollout.plan_samples must be an integer >= 1 and rollout.lead_s >= 0, got "
                               f"{self.plan_samples!r}, {self.lead_s!r}")
+        if self.facing_weight < 0:
+            raise ConfigError(f"rollout.facing_weight must be >= 0, got {self.facing_weight!r}")
+        if not isinstance(self.first_pick_samples, int) or self.first_pick_samples < 0:
+            raise ConfigError(f"rollout.first_pick_samples must be an integer >= 0, got {self.first_pick_samples!r}")
         lo, hi = self.walk_speed_range
         if not 0 < lo <= hi:
             raise ConfigError(f"rollout.walk_speed_range must be 0 < low <= high, got {self.walk_speed_range}")

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -359,6 +360,22 @@ def strip_stays(actions: list[str], mdp: TaskMDP, s0: int) -> list[str]:
         if nxt != s or action not in GO_ACTIONS:
             out.append(action)
         s = nxt
+    return out
+
+
+def strip_cycles(actions: Sequence[str], mdp: TaskMDP, s0: int) -> list[str]:
+    """``actions`` without their cycles: whenever the state after action ``j`` equals the state before action
+    ``i <= j`` (say an object picked and put back where it was), actions ``i .. j`` are dropped, earliest state
+    first. The result passes through no state twice and ends in the same state as ``actions``."""
+    states, out = [s0], []
+    for action in actions:
+        s = mdp.step(states[-1], action)
+        if s in states:
+            k = states.index(s)
+            del states[k + 1:], out[k:]
+        else:
+            states.append(s)
+            out.append(action)
     return out
 
 

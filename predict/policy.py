@@ -173,14 +173,19 @@ class TaskPolicy:
         return np.asarray(pi, dtype=np.float64)[H_run - H:, :n]
 
     def rollout(self, mdp: TaskMDP, rng: np.random.Generator, pi: np.ndarray | None = None,
-                horizon: int | None = None) -> PolicyRollout:
-        """Sample actions until a goal state is reached or the horizon ends (``pi`` or the policy of ``horizon``)."""
+                horizon: int | None = None, prefix: Sequence[str] = ()) -> PolicyRollout:
+        """Sample actions until a goal state is reached or the horizon ends (``pi`` or the policy of ``horizon``);
+        ``prefix``: actions taken first (each must apply; the policy goes on from the state they reach)."""
         pi = self.policy(mdp, horizon) if pi is None else pi
         s = mdp.state_index(mdp.instance.initial_state())
         s0, actions = s, []
         for t in range(pi.shape[0]):
             if mdp.goal[s]:
                 break
+            if t < len(prefix):
+                actions.append(prefix[t])
+                s = mdp.step(s, prefix[t])
+                continue
             p = pi[t, s] / pi[t, s].sum()
             a = int(rng.choice(len(p), p=p))
             actions.append(ACTIONS[a])

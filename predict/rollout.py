@@ -10,14 +10,17 @@ For a task segment of a recording (:func:`predict_forecast`: from its start; :fu
 from any frame of it, the human observed there) it
 
 1. builds the task (its objects, where they are now, where they end, the object the human carries
-   now) and draws ``rollout.plan_samples`` plans from the MaxEnt policy (``predict.policy``;
-   stochastic by ``seed``; horizon ``4 k + rollout.policy_horizon_slack`` for k objects), keeping
-   the one the human would walk least for (:func:`choose_plan`);
+   now) and draws plans from the MaxEnt policy (``predict.policy``; stochastic by ``seed``; horizon
+   ``4 k + rollout.policy_horizon_slack`` for k objects): ``rollout.plan_samples`` of them, plus
+   ``rollout.first_pick_samples`` per way to start with a pick (:func:`candidate_plans`), without
+   their symbolic cycles, keeping the one the human would walk least for, its first leg weighted by
+   where the human faces (:func:`choose_plan`, :func:`plan_legs`);
 2. turns each action into goals (``predict.goals``): ``go_L`` walks to the stance in front of the
    next hand target at L (the object to pick, or the closest free point to place on), with
    pelvis sub-goals one second's walk ahead of the human's progress along the path, at a walking
    speed drawn per walk; ``pick`` / ``place`` is one call of the hand network with the object /
-   placement point as goal; a pick takes the task object of its kind at L nearest to the human;
+   placement point as goal; a pick takes the task object of its kind at L that the plan's choice
+   resolved (:func:`plan_legs`: the least leg cost from where the plan has the human);
 3. chains the networks at 10 Hz: every call sees the last ``1 + n_obs`` poses (the recorded ones
    before the prediction moment, then its own predictions), canonicalised at the latest, and
    predicts ``n_pred`` poses; a walk ends once the pelvis is within ``arrive_tolerance`` of its
@@ -52,6 +55,7 @@ from predict.features import (
     PICK_ACTIONS,
     build_mdp,
     object_kind,
+    strip_cycles,
     task_instance,
     task_instance_at,
 )
@@ -69,7 +73,7 @@ from predict.goals import (
     walking_path,
 )
 from predict.policy import TaskPolicy, read_policy_file
-from predict.poses import canonicalise, frame_of, pelvis_positions, uncanonicalise
+from predict.poses import canonicalise, frame_of, heading, pelvis_positions, uncanonicalise
 from predict.train import (
     NETWORK_BY_NAME,
     TrainedNetwork,
@@ -339,88 +343,181 @@ class _Rollout:
 
 
 def _plan_targets(state: _Rollout, actions: tuple[str, ...], task_objects: tuple[str, ...],
-                  where: dict[str, str], held: str | None = None) -> list[tuple[str, str, str, np.ndarray | None]]:
-    """Per action ``(action, location, object, hand target)``; ``go`` actions get the target of the next
-    manipulation at their location (None when nothing follows); ``held``: the object carried at the start.
-    A pick takes the object of its kind at its location nearest to the running position estimate
-    (:func:`plan_walk`)."""
-    position = None
+                  where: dict[str, str], at: PlanStart, facing_weight: float, held: str | None = None
+                  ) -> list[list]:
+    """Per action ``[action, location, object, hand target]`` (the target None until the rollout sets it); the
+    objects as :func:`plan_legs` resolves them from ``at`` (the rule the plan was chosen by); ``held``: the
+    object carried at the start."""
+    xy = {o: np.asarray(p[:2], float) for o, p in state.objects.items()}
+    location = at.location if at.location is not None else state.scene.location_at(state.pelvis())
     out = []
-    here = state.pelvis()
+    for leg in plan_legs(actions, task_objects, where, at.start, xy, state.scene, location, held or "",
+                         at.facing, facing_weight):
+        if leg.action in PICK_ACTIONS and not leg.obj:
+            raise PredictError(f"plan picks a {PICK_ACTIONS[leg.action]} at {leg.location}, where no task object "
+                               f"of that kind is")
+        out.append([leg.action, leg.location, leg.obj, None])
+    return out
+
+
+def facing_direction(pose: np.ndarray) -> np.ndarray:
+    """The unit ``(x, y)`` direction the human faces at ``pose [66]``: the base frame's ``-y`` axis (the MoGaze
+    body faces ``-y``, :data:`lgpjax.data.human_model.EYE_POINT`), ``Rz(phi) (0, -1) = (sin phi, -cos phi)``
+    with ``phi`` the base heading (:func:`predict.poses.heading`)."""
+    phi = float(heading(np.asarray(pose, np.float64)))
+    return np.array([np.sin(phi), -np.cos(phi)])
+
+
+def first_leg_cost(target_xy: np.ndarray, start_xy: np.ndarray, facing: np.ndarray | None, weight: float) -> float:
+    """The cost of walking from the observed human to ``target_xy``: ``d (1 + w (1 - cos theta))``, ``d`` the
+    straight distance, ``theta`` the angle between the direction to the target and ``facing`` (the human turns
+    to what it goes for; ``w = 0`` or no ``facing``: ``d``)."""
+    gap = np.asarray(target_xy, float) - np.asarray(start_xy, float)
+    d = float(np.linalg.norm(gap))
+    if facing is None or weight == 0.0 or d < 1e-9:
+        return d
+    return d * (1.0 + weight * (1.0 - float(gap @ facing) / d))
+
+
+@dataclass(frozen=True)
+class PlanLeg:
+    """One action of a plan resolved to objects: the pick's object, the carried object of a place, the
+    straight walk ``leg`` (m; the first leg from the observed human weighted by :func:`first_leg_cost`) of a
+    pick / place, None for a ``go`` or a pick with no object of its kind where the human is."""
+
+    action: str
+    location: str
+    obj: str
+    leg: float | None
+
+
+def plan_legs(actions: tuple[str, ...], objects: tuple[str, ...], where: dict[str, str], start_xy: np.ndarray,
+              objects_xy: dict[str, np.ndarray], scene: Scene, location: str | None = None, held: str = "",
+              facing: np.ndarray | None = None, facing_weight: float = 0.0) -> list[PlanLeg]:
+    """The plan's actions resolved from ``start_xy``: each pick takes the object of its kind at its location with
+    the least leg cost from the position so far (``d = ||o - p||``, then ``p = o``); each place puts the carried
+    object at its location, a leg to the location's edge (``d = max(||c - p|| - r_obs, 0)``, then ``p`` the point
+    of that edge nearest to ``p``, ``c + r_obs (p - c) / ||p - c||``, or ``p`` itself within it: the side of the
+    table the human puts it down at is the side it comes from, which decides what is near next). The
+    first pick / place leg from the start costs :func:`first_leg_cost` (``facing``, ``facing_weight``), the others
+    ``d``. ``location``: where the human is at the start (a plan may begin with a pick there); ``held``: the object
+    carried at the start."""
+    where = dict(where)
+    pos = np.asarray(start_xy, float)
+    first = True
+    out: list[PlanLeg] = []
+
+    def cost(target: np.ndarray, shrink: float = 0.0) -> float:
+        """``max(||target - pos|| - shrink, 0)``, on the first leg times its facing factor."""
+        plain = float(np.linalg.norm(np.asarray(target, float) - pos))
+        d = max(plain - shrink, 0.0)
+        if first and plain > 1e-9:
+            d *= first_leg_cost(target, pos, facing, facing_weight) / plain
+        return d
+
     for action in actions:
         if action in GO_ACTIONS:
-            position = GO_ACTIONS[action]
-            out.append([action, position, "", None])
-            continue
-        if position is None:
-            position = state.scene.location_at(state.pelvis()) or ""
-        if action in PICK_ACTIONS:
+            location = GO_ACTIONS[action]
+            out.append(PlanLeg(action, location, "", None))
+        elif action in PICK_ACTIONS:
             kind = PICK_ACTIONS[action]
-            options = sorted(o for o in task_objects if object_kind(o) == kind and where.get(o) == position)
+            options = sorted(o for o in objects if object_kind(o) == kind and where.get(o) == location)
             if not options:
-                raise PredictError(f"plan picks a {kind} at {position}, where no task object of that kind is")
-            obj = min(options, key=lambda o: float(np.linalg.norm(state.objects[o][:2] - here)))
-            here = state.objects[obj][:2]
+                out.append(PlanLeg(action, location or "", "", None))
+                continue
+            legs = {o: cost(objects_xy[o]) for o in options}
+            obj = min(options, key=lambda o: legs[o])
+            out.append(PlanLeg(action, location or "", obj, legs[obj]))
+            pos, first, held = np.asarray(objects_xy[obj], float), False, obj
             where[obj] = ""
-            held = obj
-            out.append([action, position, obj, None])
-        else:  # place
-            out.append([action, position, held, None])
-            where[held] = position
-            here = np.asarray(state.scene.location(position).center, float) if position else here
-            held = None
+        elif location is not None:  # place
+            loc = scene.location(location)
+            c = np.asarray(loc.center, float)
+            out.append(PlanLeg(action, location, held, cost(c, loc.obstacle_radius)))
+            if held:
+                where[held] = location
+            gap = float(np.linalg.norm(pos - c))
+            pos = c + (pos - c) * (loc.obstacle_radius / gap) if gap > loc.obstacle_radius else pos
+            first, held = False, ""
+        else:
+            out.append(PlanLeg(action, "", held, None))
     return out
 
 
 def plan_walk(actions: tuple[str, ...], objects: tuple[str, ...], where: dict[str, str], start_xy: np.ndarray,
               objects_xy: dict[str, np.ndarray], scene: Scene, discount: float = 1.0,
-              location: str | None = None) -> float:
-    """The straight-line walk ``sum_i discount^i d_i`` of a plan from ``start_xy``: each pick a leg to the object
-    of its kind at its location nearest to the position so far (``d = ||o - p||``, then ``p = o``), each place a
-    leg to the edge of the location (``d = max(||c - p|| - r_obs, 0)``, then ``p = c``), in metres;
-    ``location``: where the human is at the start (a plan may begin with a pick there)."""
-    where = dict(where)
-    pos = np.asarray(start_xy, float)
-    total, weight = 0.0, 1.0
-    for action in actions:
-        if action in GO_ACTIONS:
-            location = GO_ACTIONS[action]
-        elif action in PICK_ACTIONS:
-            kind = PICK_ACTIONS[action]
-            options = [o for o in objects if object_kind(o) == kind and where.get(o) == location]
-            if not options:
+              location: str | None = None, facing: np.ndarray | None = None, facing_weight: float = 0.0) -> float:
+    """The plan's walk ``sum_i discount^i d_i`` over the pick / place legs ``d_i`` of :func:`plan_legs` (m)."""
+    legs = [leg.leg for leg in plan_legs(actions, objects, where, start_xy, objects_xy, scene, location,
+                                         facing=facing, facing_weight=facing_weight) if leg.leg is not None]
+    return float(sum(d * discount ** i for i, d in enumerate(legs)))
+
+
+@dataclass(frozen=True)
+class PlanStart:
+    """Where the choice of a plan sees the human: the pelvis ``start`` (extrapolated ``rollout.lead_s`` along its
+    observed velocity), the direction it ``faces`` now, the location it is at (None: between locations)."""
+
+    start: np.ndarray
+    facing: np.ndarray
+    location: str | None
+
+
+def plan_start(config: PredictConfig, observed: ObservedHuman, instance) -> PlanStart:
+    """The :class:`PlanStart` of ``observed`` for ``instance`` (``rollout.lead_s``)."""
+    pelvis = pelvis_positions(np.asarray(observed.history), observed.fixed_offsets)
+    seconds = (len(pelvis) - 1) / config.windows.rate_hz
+    velocity = (pelvis[-1] - pelvis[0]) / seconds if seconds > 0 else np.zeros(2)
+    here = instance.position if instance.position in GO_ACTIONS.values() else None
+    return PlanStart(pelvis[-1] + config.rollout.lead_s * velocity, facing_direction(observed.history[-1]), here)
+
+
+def first_picks(instance) -> list[tuple[str, ...]]:
+    """The ways the task can start with a pick: per location ``L`` and kind ``k`` with a task object of kind ``k``
+    resting at ``L`` away from its goal, ``(go_L, pick_k)`` (``(pick_k,)`` where the human is); none while the
+    human carries an object (it is put down first)."""
+    if instance.held:
+        return []
+    out = []
+    for location in GO_ACTIONS.values():
+        for action, kind in PICK_ACTIONS.items():
+            if not any(object_kind(o) == kind and instance.initial.get(o) == location != instance.goal[o]
+                       for o in instance.objects):
                 continue
-            obj = min(options, key=lambda o: float(np.linalg.norm(objects_xy[o] - pos)))
-            total += weight * float(np.linalg.norm(objects_xy[obj] - pos))
-            weight *= discount
-            pos = np.asarray(objects_xy[obj], float)
-            where[obj] = ""
-        elif location is not None:  # place
-            loc = scene.location(location)
-            c = np.asarray(loc.center, float)
-            total += weight * max(float(np.linalg.norm(c - pos)) - loc.obstacle_radius, 0.0)
-            weight *= discount
-            pos = c
-    return total
+            out.append((action,) if instance.position == location else (f"go_{location}", action))
+    return out
 
 
-def choose_plan(bundle: ModelBundle, mdp, instance, observed: ObservedHuman, scene: Scene, rng: np.random.Generator):
-    """``rollout.plan_samples`` plans of the policy; the one with the shortest :func:`plan_walk` (discount
-    ``rollout.walk_discount``) from the pelvis extrapolated ``rollout.lead_s`` along its velocity over the
-    observed second (the first drawn on ties; a plan that misses the goal only when all do)."""
+def candidate_plans(bundle: ModelBundle, mdp, instance, rng: np.random.Generator) -> list:
+    """The plans :func:`choose_plan` chooses from: ``rollout.plan_samples`` drawn from the policy, and per way to
+    start (:func:`first_picks`) ``rollout.first_pick_samples`` drawn from the policy after that start (so that
+    every object the human may go for first is among them, however unlikely the policy finds its kind); each
+    without its cycles (:func:`predict.features.strip_cycles`: an object picked and put back where it was). With
+    ``plan_samples = 1`` the one plan the policy draws first."""
     rc = bundle.config.rollout
     pi = bundle.policy.policy(mdp, instance.horizon(rc.policy_horizon_slack))
     plans = [bundle.policy.rollout(mdp, rng, pi) for _ in range(rc.plan_samples)]
+    if rc.plan_samples == 1:
+        return plans
+    plans += [bundle.policy.rollout(mdp, rng, pi, prefix=prefix)
+              for prefix in first_picks(instance) for _ in range(rc.first_pick_samples)]
+    s0 = mdp.state_index(instance.initial_state())
+    return [replace(p, actions=tuple(strip_cycles(p.actions, mdp, s0))) for p in plans]
+
+
+def choose_plan(bundle: ModelBundle, mdp, instance, observed: ObservedHuman, scene: Scene, rng: np.random.Generator):
+    """Of :func:`candidate_plans`, the one with the least :func:`plan_walk` (discount ``rollout.walk_discount``,
+    the first leg weighted by the human's facing with ``rollout.facing_weight``) from :func:`plan_start` (the
+    first on ties; a plan that misses the goal only when all do)."""
+    rc = bundle.config.rollout
+    plans = candidate_plans(bundle, mdp, instance, rng)
     if len(plans) == 1:
         return plans[0]
-    pelvis = pelvis_positions(np.asarray(observed.history), observed.fixed_offsets)
-    seconds = (len(pelvis) - 1) / bundle.config.windows.rate_hz
-    velocity = (pelvis[-1] - pelvis[0]) / seconds if seconds > 0 else np.zeros(2)
-    start = pelvis[-1] + rc.lead_s * velocity
+    at = plan_start(bundle.config, observed, instance)
     where = {o: loc for o, loc in instance.initial.items() if o != instance.held}
     xy = {o: np.asarray(observed.objects[o][:2], float) for o in instance.objects}
-    here = instance.position if instance.position in GO_ACTIONS.values() else None
-    costs = [plan_walk(p.actions, instance.objects, where, start, xy, scene, rc.walk_discount, here)
+    costs = [plan_walk(p.actions, instance.objects, where, at.start, xy, scene, rc.walk_discount, at.location,
+                       at.facing, rc.facing_weight)
              + (0.0 if p.solved else 1e3)
              for p in plans]
     return plans[int(np.argmin(costs))]
@@ -434,8 +531,9 @@ def _rollout(bundle: ModelBundle, observed: ObservedHuman, instance, scene: Scen
     plan = choose_plan(bundle, mdp, instance, observed, scene, rng)
     state = _Rollout(bundle, observed, scene, rng)
     where = {o: loc for o, loc in instance.initial.items() if o != instance.held}
-    steps = _plan_targets(state, plan.actions, instance.objects, where, instance.held or None)
     rc = bundle.config.rollout
+    steps = _plan_targets(state, plan.actions, instance.objects, where, plan_start(bundle.config, observed, instance),
+                          rc.facing_weight, instance.held or None)
     for i, (action, location, obj, _) in enumerate(steps):
         if action in GO_ACTIONS:
             nxt = steps[i + 1] if i + 1 < len(steps) else None

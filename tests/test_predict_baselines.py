@@ -68,8 +68,11 @@ def test_plan_walk_sums_discounted_straight_legs():
     legs = [0.7]  # to the nearer cup, cup_red
     d_table = float(np.linalg.norm(np.asarray(table.center) - xy["cup_red"])) - table.obstacle_radius
     legs.append(d_table)
-    legs.append(float(np.linalg.norm(xy["cup_green"] - np.asarray(table.center))))
-    legs.append(float(np.linalg.norm(np.asarray(table.center) - xy["cup_green"])) - table.obstacle_radius)
+    # the place ends at the point of the table's edge towards cup_red, where the next leg starts
+    c = np.asarray(table.center, float)
+    edge = c + (xy["cup_red"] - c) / np.linalg.norm(xy["cup_red"] - c) * table.obstacle_radius
+    legs.append(float(np.linalg.norm(xy["cup_green"] - edge)))
+    legs.append(float(np.linalg.norm(c - xy["cup_green"])) - table.obstacle_radius)
     assert plan_walk(actions, objects, where, start, xy, scene) == pytest.approx(sum(legs))
     assert plan_walk(actions, objects, where, start, xy, scene, 0.5) == pytest.approx(
         sum(d * 0.5 ** i for i, d in enumerate(legs)))

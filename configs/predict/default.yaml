@@ -50,5 +50,7 @@ rollout:
   clearance: 0.05
   policy_horizon_slack: 8       # plans of the predicted tasks: horizon 4 k + 8
   plan_samples: 16              # plans drawn per prediction; the least walking one is kept
-  lead_s: 1.0                   # walking cost from the pelvis extrapolated 1 s along its observed velocity
+  first_pick_samples: 4         # + 4 plans per way to start with a pick (every object may come first)
+  lead_s: 0.0                   # walking cost from the pelvis now (extrapolating it along its velocity did worse on p1-p6)
   walk_discount: 0.5            # walking cost sum_i 0.5^i d_i over the legs: near things first
+  facing_weight: 0.5            # first leg d (1 + 0.5 (1 - cos)): what the human faces comes first
