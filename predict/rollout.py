@@ -142,8 +142,8 @@ class LongTermPrediction:
 class MotionPredictor:
     """The trained hand-goal and pelvis-goal networks behind one jitted ``apply``.
 
-    :meth:`predict_batch` runs ``B`` calls of one network at once (the batch padded to a power of
-    two, so that few shapes compile).
+    :meth:`predict_batch` runs ``B`` calls of one network at once (in chunks of :data:`CALL_WIDTH`, so that one
+    shape compiles and a window's prediction does not depend on its batch).
     """
 
     def __init__(self, config: PredictConfig, hand: TrainedNetwork, pelvis: TrainedNetwork):
@@ -163,32 +163,36 @@ class MotionPredictor:
                              self.config.windows.observed_steps, goals)
 
 
+CALL_WIDTH = 64
+"""Windows per network call: a batch is cut into chunks of this many, the last one padded. With one shape for every
+call a window's prediction does not depend on which other windows share its call (XLA's float results for one row
+can differ between batch shapes), so :func:`predict_many` equals running its jobs one at a time."""
+
+
 def apply_windows(apply, params, stats, histories: np.ndarray, n_obs: int, goals: np.ndarray | None = None
                   ) -> np.ndarray:
     """``[B, n_pred, 66]`` world poses of one network call ``apply(params, local, goal, goal_mask, stats)`` after
     ``histories [B, 1 + n_obs, 66]`` (see :meth:`MotionPredictor.predict_batch`); ``goals [B, 3]`` in the world,
-    or None for the goal input held at zero (mask 0). The batch is padded to a power of two."""
+    or None for the goal input held at zero (mask 0). Run in chunks of :data:`CALL_WIDTH` windows."""
     histories = np.asarray(histories, np.float64)
     B = histories.shape[0]
     origin, phi = frame_of(histories[:, n_obs])
     local = canonicalise(histories, origin, phi, n_obs)
-    width = 1 << max(B - 1, 0).bit_length()
-    pad = width - B
-    if pad:
-        local = np.concatenate([local, np.repeat(local[-1:], pad, axis=0)])
     if goals is None:
-        goal, mask = np.zeros((width, 3)), np.zeros((width,))
+        goal, mask = np.zeros((B, 3)), np.zeros((B,))
     else:
         goals = np.asarray(goals, np.float64)
         c, s = np.cos(phi), np.sin(phi)
         dx, dy = goals[:, 0] - origin[:, 0], goals[:, 1] - origin[:, 1]
         goal = np.stack([c * dx + s * dy, -s * dx + c * dy, goals[:, 2]], axis=-1)
-        if pad:
-            goal = np.concatenate([goal, np.repeat(goal[-1:], pad, axis=0)])
-        mask = np.ones((width,))
-    out = apply(params, jnp.asarray(local, jnp.float32), jnp.asarray(goal, jnp.float32),
-                jnp.asarray(mask, jnp.float32), stats)
-    out = np.asarray(out[:B], np.float64)
+        mask = np.ones((B,))
+    chunks = []
+    for lo in range(0, B, CALL_WIDTH):
+        rows = np.arange(lo, lo + CALL_WIDTH).clip(max=B - 1)  # the last chunk padded with its last window
+        out = apply(params, jnp.asarray(local[rows], jnp.float32), jnp.asarray(goal[rows], jnp.float32),
+                    jnp.asarray(mask[rows], jnp.float32), stats)
+        chunks.append(np.asarray(out, np.float64)[: min(CALL_WIDTH, B - lo)])
+    out = np.concatenate(chunks)
     return np.stack([uncanonicalise(out[b], origin[b], phi[b], float(histories[b, -1, 5])) for b in range(B)])
 
 

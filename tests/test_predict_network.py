@@ -187,3 +187,35 @@ def test_corrupt_or_mismatched_checkpoints_are_clear_errors(tmp_path):
         load_checkpoint(path, params_template=bigger)
     with pytest.raises(CheckpointError, match="written with network = \"hand_goal\""):
         load_checkpoint(path, params_template=params, expect_meta={"network": "pelvis_goal"})
+
+
+def test_apply_windows_gives_every_window_its_own_prediction_whatever_its_batch():
+    """A window predicted in a batch of 70 (two chunks of ``CALL_WIDTH``) equals it predicted alone, bit for bit, and
+    equals the network applied to that window by hand (canonicalised at its last pose, mapped back)."""
+    from predict.poses import canonicalise, frame_of, uncanonicalise
+    from predict.rollout import CALL_WIDTH, apply_windows
+
+    model = MotionGRU(hidden=16, n_pred=N_PRED, output_init_scale=1.0)
+    rng = np.random.default_rng(3)
+    B = CALL_WIDTH + 6
+    histories = rng.normal(size=(B, N_OBS + 1, 66)) * 0.3
+    histories[:, :, :2] += rng.uniform(-2, 2, (B, 1, 2))
+    goals = np.concatenate([rng.uniform(-2, 2, (B, 2)), np.full((B, 1), 0.9)], axis=1)
+    stats = {"pose_mean": jnp.zeros(66), "pose_std": jnp.ones(66), "vel_std": jnp.full(66, 0.1)}
+    params = model.init(jax.random.key(1), jnp.zeros((1, N_OBS + 1, 66)), jnp.zeros((1, 3)), jnp.ones(1), stats)
+    apply = jax.jit(model.apply)
+    together = apply_windows(apply, params, stats, histories, N_OBS, goals)
+    assert together.shape == (B, N_PRED, 66)
+    for b in (0, CALL_WIDTH - 1, CALL_WIDTH, B - 1):
+        alone = apply_windows(apply, params, stats, histories[b:b + 1], N_OBS, goals[b:b + 1])
+        np.testing.assert_array_equal(alone[0], together[b])
+        origin, phi = frame_of(histories[b:b + 1, N_OBS])
+        local = canonicalise(histories[b:b + 1], origin, phi, N_OBS)
+        d = goals[b, :2] - origin[0]
+        c, s = np.cos(phi[0]), np.sin(phi[0])
+        goal = np.array([[c * d[0] + s * d[1], -s * d[0] + c * d[1], goals[b, 2]]])
+        out = np.asarray(model.apply(params, jnp.asarray(local, jnp.float32), jnp.asarray(goal, jnp.float32),
+                                     jnp.ones(1), stats), np.float64)
+        by_hand = uncanonicalise(out[0], origin[0], phi[0], float(histories[b, -1, 5]))
+        np.testing.assert_allclose(together[b], by_hand, atol=1e-4)
+    assert not np.allclose(together[0], together[1])
