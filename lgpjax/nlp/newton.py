@@ -76,11 +76,11 @@ class SolverState(NamedTuple):
 
 
 def lane_chunk(static: SolverStatic) -> int:
-    """The lanes per chunk of :func:`per_problem`: ``static.chunk_lanes``, or for None 4 on CPUs and 0
+    """The lanes per chunk of :func:`per_problem`: ``static.chunk_lanes``, or for None 2 on CPUs and 0
     (the whole batch at once) on GPUs."""
     if static.chunk_lanes is not None:
         return static.chunk_lanes
-    return 0 if jax.default_backend() == "gpu" else 4
+    return 0 if jax.default_backend() == "gpu" else 2
 
 
 def skipping_chunks(fn, args, active: Array, chunk: int, otherwise=None):

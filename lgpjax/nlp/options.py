@@ -77,8 +77,10 @@ class SolverOptions:
       chunk_lanes: the per-problem work (disc sums, assembly, line-search candidates, outer
         update) runs over the batch in chunks of this many problems (``lax.map``), which
         keeps the working set in cache on CPUs (measured: 64 problems' disc sums 6-15 ms in
-        chunks of 4 against 60-110 ms for the whole batch at once); 0: the whole batch at once
-        (``vmap``); None: 4 on CPUs, 0 on GPUs.
+        chunks of 4 against 60-110 ms for the whole batch at once; in the CPU sorted solve,
+        where each chunk of 8 lanes takes its step on its own, chunks of 2 solved 64 mixed NLPs
+        in 1.5 s of CPU time against 2.1 s with 4 and 1.7 s with 1); 0: the whole batch at
+        once (``vmap``); None: 2 on CPUs, 0 on GPUs.
       step_multiple: padded horizons are multiples of this (shape buckets; host side).
       chunk_iterations: :func:`lgpjax.nlp.solver.solve` regroups the problems still running
         during the solve, so that finished ones stop costing (None: no regrouping, one call

@@ -25,7 +25,7 @@ from lgpjax.nlp.batch import (
 )
 from lgpjax.nlp.compile_cache import enable_compile_cache
 from lgpjax.nlp.problem import NLPProblem
-from lgpjax.nlp.sharding import padded_width, shard
+from lgpjax.nlp.sharding import padded_width, shard, sorted_width
 
 
 @partial(jax.jit)
@@ -41,8 +41,9 @@ def ranking_costs(problems: Sequence[NLPProblem], dtype: str = "float64", *, buc
     Args:
       problems: the NLPs.
       dtype: ``"float64"`` (default; enabled in a scope with ``jax.enable_x64``) or ``"float32"``.
-      bucket, batch_size: fixed padded sizes (default: the smallest bucket, the next power of
-        two of the count, times the device count with a mesh), as for
+      bucket, batch_size: fixed padded sizes (default: the smallest bucket; on a CPU without a
+        mesh the width :func:`lgpjax.nlp.sharding.sorted_width`, else the next power of two of
+        the count, times the device count with a mesh), as for
         :func:`lgpjax.nlp.solver.solve_problems`.
       mesh: optional device mesh to split the batch over (:mod:`lgpjax.nlp.sharding`).
     """
@@ -51,7 +52,12 @@ def ranking_costs(problems: Sequence[NLPProblem], dtype: str = "float64", *, buc
         return np.zeros((0,), np.float64)
     enable_compile_cache()
     n = len(problems)
-    width = padded_width(n, mesh) if batch_size is None else int(batch_size)
+    if batch_size is not None:
+        width = int(batch_size)
+    elif mesh is None and jax.default_backend() == "cpu":
+        width = sorted_width(n)  # the solver's CPU widths: few compiled variants per run
+    else:
+        width = padded_width(n, mesh)
     if width < n:
         raise ConfigError(f"batch_size={batch_size} cannot hold {n} problems")
     if mesh is not None and width % mesh.devices.size:

@@ -76,8 +76,12 @@ def batch_width(n: int, mesh=None) -> int:
 
 
 def sorted_width(n: int) -> int:
-    """The width of a CPU sorted solve (:func:`lgpjax.nlp.solver.solve` on CPUs) of ``n`` problems: the
-    smallest power of two from 8 holding them. Padding lanes start finished and their lane chunks are
-    skipped, but the per-step masks still run over every lane (measured on 2 CPU cores: 64 NLPs in 128
-    lanes cost 1.29x their cost in 64); powers of two keep that under 2x and the widths of a run few."""
-    return max(8, padded_width(n))
+    """The width of a CPU sorted solve (:func:`lgpjax.nlp.solver.solve` on CPUs) or ranking call of ``n``
+    problems: ``8 * 4^k``, the smallest holding them (8, 32, 128, 512, ...). In the sorted solve the
+    padding lanes start finished and a chunk of them takes no step, so padding costs little (measured
+    on 2 CPU cores: 64 mixed NLPs in 128 lanes as fast as in 64, in 256 lanes 1.4x), and few widths
+    keep the compiled variants of a run few."""
+    width = 8
+    while width < n:
+        width *= 4
+    return width

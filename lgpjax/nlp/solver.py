@@ -116,8 +116,34 @@ def max_ticks(static: SolverStatic) -> int:
     return static.outer_iterations * static.inner_iterations
 
 
-def run_ticks(state: SolverState, batch: ProblemBatch, static: SolverStatic, prm: SolverParams, ticks: int) -> SolverState:
-    """Up to ``ticks`` batch steps (:func:`tick_batch`), stopping early once no problem is running."""
+TICK_LANES = 8
+"""Lanes per chunk of :func:`tick_in_chunks` (the CPU sorted solve)."""
+
+
+def tick_in_chunks(st: SolverState, batch: ProblemBatch, static: SolverStatic, prm: SolverParams,
+                   lanes: int = TICK_LANES) -> SolverState:
+    """:func:`tick_batch` of every chunk of ``lanes`` consecutive lanes that holds a running problem, one
+    chunk after the other (a ``fori_loop`` updating the state in place); chunks without one are skipped.
+
+    Every array op of a step (line search included) then runs on one chunk: a step costs in
+    proportion to the chunks holding a running problem, and a chunk's line search stops once its
+    own problems pass (the problems do not depend on each other either way)."""
+    width = st.x.shape[0]
+
+    def body(i, st):
+        part = jax.tree.map(lambda a: jax.lax.dynamic_slice_in_dim(a, i * lanes, lanes), st)
+        sub = jax.tree.map(lambda a: jax.lax.dynamic_slice_in_dim(a, i * lanes, lanes), batch)
+        part = jax.lax.cond(jnp.any(~part.inner_done), lambda p: tick_batch(p, sub, static, prm), lambda p: p, part)
+        return jax.tree.map(lambda a, b: jax.lax.dynamic_update_slice_in_dim(a, b, i * lanes, 0), st, part)
+
+    return jax.lax.fori_loop(0, width // lanes, body, st)
+
+
+def run_ticks(state: SolverState, batch: ProblemBatch, static: SolverStatic, prm: SolverParams, ticks: int,
+              chunked: bool = False) -> SolverState:
+    """Up to ``ticks`` batch steps (:func:`tick_batch`, or :func:`tick_in_chunks` when ``chunked``),
+    stopping early once no problem is running."""
+    tick = tick_in_chunks if chunked else tick_batch
 
     def cond(carry):
         t, st = carry
@@ -125,7 +151,7 @@ def run_ticks(state: SolverState, batch: ProblemBatch, static: SolverStatic, prm
 
     def body(carry):
         t, st = carry
-        return t + 1, tick_batch(st, batch, static, prm)
+        return t + 1, tick(st, batch, static, prm)
 
     _, state = jax.lax.while_loop(cond, body, (0, state))
     return state
@@ -244,7 +270,9 @@ def _solve_sorted_jit(batch: ProblemBatch, prm: SolverParams, live: Array, stati
     At the end the lanes are put back in their order.
     """
     prm = _params(prm, batch.init.dtype)
-    chunk = lane_chunk(static)
+    width = batch.init.shape[0]
+    chunked = width % TICK_LANES == 0
+    group = TICK_LANES if chunked else lane_chunk(static)  # the lanes that are computed or skipped together
     state = per_problem(static, lambda p: init_state(p, prm, static), batch, active=live)
     state = state._replace(done=state.done | ~live, inner_done=state.inner_done | ~live)
     budget = max_ticks(static)
@@ -256,8 +284,8 @@ def _solve_sorted_jit(batch: ProblemBatch, prm: SolverParams, live: Array, stati
     def body(carry):
         t, st, b, lanes = carry
         ticks = jnp.minimum(round_ticks, budget - t)
-        st = run_ticks(st, b, static, prm, ticks)
-        return (t + ticks,) + jax.lax.cond(_sort_pays(st.inner_done, chunk), _running_first, lambda *c: c, st, b, lanes)
+        st = run_ticks(st, b, static, prm, ticks, chunked=chunked)
+        return (t + ticks,) + jax.lax.cond(_sort_pays(st.inner_done, group), _running_first, lambda *c: c, st, b, lanes)
 
     lanes = jnp.arange(batch.init.shape[0], dtype=jnp.int32)
     _, state, _, lanes = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), state, batch, lanes))
@@ -296,9 +324,12 @@ def _solve_compacting(batch: ProblemBatch, options: SolverOptions, mesh=None) ->
     return _finish_jit(final, batch, prm, static)
 
 
-def _sorts(options: SolverOptions, mesh, width: int) -> bool:
-    """A batch of ``width`` lanes is solved by :func:`_solve_sorted_jit` (CPU lanes in chunks, no mesh)."""
-    return options.chunk_iterations is not None and mesh is None and 0 < lane_chunk(options.static) < width
+def _sorts(options: SolverOptions, mesh, width: int | None = None) -> bool:
+    """A batch (of ``width`` lanes) is solved by :func:`_solve_sorted_jit`: CPU lanes in chunks, no mesh,
+    regrouping on (``chunk_iterations``), and the batch wider than a chunk."""
+    chunk = lane_chunk(options.static)
+    return (options.chunk_iterations is not None and mesh is None and chunk > 0
+            and (width is None or chunk < width))
 
 
 def solve(batch: ProblemBatch, options: SolverOptions = SolverOptions(), *, mesh=None,
@@ -403,7 +434,7 @@ def solve_problems(
     n = len(expanded)
     if batch_size is not None:
         width = int(batch_size)
-    elif _sorts(options, mesh, n):
+    elif _sorts(options, mesh):
         width = sorted_width(n)
     else:
         width = batch_width(n, mesh)
