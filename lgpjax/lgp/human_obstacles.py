@@ -18,6 +18,17 @@ The forecast's step 0 is the planning moment (the NLP's ``x_0``); an NLP of hori
 * ``none``: no human disc.
 
 The disc radius is the forecast's (0.2 m by default); the solver adds the robot's.
+
+**Forecast-uncertainty margin** (:attr:`HumanObstacles.margin`, ``moving`` and ``sampled``
+only): a schedule ``((s_0 = 0, m_0), (s_1, m_1), ..)`` of lead times ``s_i`` (s, strictly
+increasing) and extra radii ``m_i >= 0`` (m). A disc centred at forecast step ``k`` (lead
+``k dt``, ``dt`` the forecast's step) gets radius ``r + m_i`` with ``i`` the last entry whose
+``s_i <= k dt`` (piecewise constant, from lead 0 on). ``moving`` becomes one moving disc per
+entry whose window ``ceil(s_i / dt) .. ceil(s_{i+1} / dt) - 1`` meets the forecast (the last
+window up to the forecast's end), so the NLP keeps ``r + rho + m_i`` from the forecast centre
+during that window: while the real human is within ``m_i`` of its forecast the robot keeps
+``r + rho`` from it (triangle inequality). With the default empty schedule the discs are
+those above, unchanged.
 """
 
 from __future__ import annotations
@@ -45,12 +56,15 @@ class HumanObstacles:
       stride: ``sampled``: steps between two discs.
       half_window: ``sampled``: a disc at step ``k`` exists at steps ``k - half_window .. k + half_window``.
       radius: disc radius override (m); None: the forecast's radius.
+      margin: forecast-uncertainty schedule ``((lead_s, extra_m), ...)`` (module docstring);
+        ``()``: none. Only ``moving`` and ``sampled`` take one.
     """
 
     kind: HumanDiscKind = "current"
     stride: int = 10
     half_window: int = 10
     radius: float | None = None
+    margin: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in ("placements", "current", "moving", "sampled", "none"):
@@ -61,6 +75,52 @@ class HumanObstacles:
             raise ConfigError(f"human_obstacles.half_window must be an integer >= 0, got {self.half_window!r}")
         if self.radius is not None and not self.radius >= 0:
             raise ConfigError(f"human_obstacles.radius must be >= 0 or null, got {self.radius!r}")
+        margin = tuple(tuple(entry) for entry in self.margin)
+        object.__setattr__(self, "margin", margin)
+        if margin:
+            check_margin(margin)
+            if self.kind not in ("moving", "sampled"):
+                raise ConfigError(f"human_obstacles.margin needs kind moving or sampled (a disc per forecast step), "
+                                  f"got kind {self.kind!r}")
+
+
+def check_margin(margin: tuple[tuple[float, float], ...]) -> None:
+    """Raise :class:`ConfigError` unless ``margin`` is ``((0, m_0), (s_1, m_1), ..)`` with finite
+    ``0 < s_1 < s_2 < ..`` and finite ``m_i >= 0``."""
+    where = "human_obstacles.margin"
+    for i, entry in enumerate(margin):
+        if len(entry) != 2:
+            raise ConfigError(f"{where}[{i}] must be a pair [lead_s, extra_m], got {list(entry)!r}")
+        lead, extra = entry
+        for name, value in (("lead_s", lead), ("extra_m", extra)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+                raise ConfigError(f"{where}[{i}]: {name} must be a finite number, got {value!r}")
+        if extra < 0:
+            raise ConfigError(f"{where}[{i}]: extra_m must be >= 0, got {extra!r}")
+    if margin[0][0] != 0:
+        raise ConfigError(f"{where} must start at lead 0 (its first entry [0, extra_m]), got lead {margin[0][0]!r}")
+    leads = [entry[0] for entry in margin]
+    if any(b <= a for a, b in zip(leads, leads[1:])):
+        raise ConfigError(f"{where}: the leads must be strictly increasing, got {leads}")
+
+
+def margin_at(margin: tuple[tuple[float, float], ...], lead_s: np.ndarray) -> np.ndarray:
+    """The extra radius (m) at each lead time in ``lead_s`` (0 without a schedule; module docstring)."""
+    lead_s = np.asarray(lead_s, float)
+    if not margin:
+        return np.zeros(lead_s.shape)
+    leads = np.array([entry[0] for entry in margin], float)
+    extras = np.array([entry[1] for entry in margin], float)
+    index = np.searchsorted(leads, lead_s + 1e-9, side="right") - 1
+    return extras[np.clip(index, 0, len(extras) - 1)]
+
+
+def margin_windows(margin: tuple[tuple[float, float], ...], dt: float, last: int) -> list[tuple[int, int, float]]:
+    """``(from, to, extra_m)`` step windows of the schedule over steps ``0 .. last`` (empty windows dropped)."""
+    if not margin:
+        return [(0, last, 0.0)]
+    starts = [int(np.ceil(entry[0] / dt - 1e-9)) for entry in margin] + [last + 1]
+    return [(a, min(b - 1, last), float(entry[1])) for entry, a, b in zip(margin, starts, starts[1:]) if a <= min(b - 1, last)]
 
 
 def human_at(forecast: HumanForecast, scene: Scene) -> np.ndarray:
@@ -98,11 +158,16 @@ def human_obstacles(
     last = min(horizon, n - 1)
     if config.kind == "moving":
         idx = np.minimum(np.arange(horizon + 1), n - 1)
-        window = None if n - 1 >= horizon else (0, n - 1)
-        return (Obstacle.moving(p[idx], radius, window=window, name="human(t)"),)
+        if not config.margin:
+            window = None if n - 1 >= horizon else (0, n - 1)
+            return (Obstacle.moving(p[idx], radius, window=window, name="human(t)"),)
+        return tuple(Obstacle.moving(p[idx], radius + extra, window=(a, b), name=f"human(t)+{extra:g}")
+                     for a, b, extra in margin_windows(config.margin, float(forecast.dt), last))
     # sampled
+    steps = np.arange(0, last + 1, config.stride)
+    extras = margin_at(config.margin, steps * float(forecast.dt))
     return tuple(
-        Obstacle((float(p[k, 0]), float(p[k, 1])), radius,
+        Obstacle((float(p[k, 0]), float(p[k, 1])), radius + float(extra),
                  window=(max(0, k - config.half_window), min(horizon, k + config.half_window)), name=f"human@{k}")
-        for k in range(0, last + 1, config.stride)
+        for k, extra in zip(steps.tolist(), extras)
     )
