@@ -128,3 +128,35 @@ def test_the_margin_keeps_the_robot_clear_of_a_human_the_forecast_misplaces():
     assert safe_told >= 0.3 - 2e-3  # the margin of lead 0 .. 2 s held against the forecast
     assert safe_real >= 0.3 - 0.25 - 2e-3  # so the real human (0.25 m off) is at least 0.05 m clear
     assert safe["robot_objects"] == ["cup_red"]
+
+
+def test_with_evade_a_robot_without_a_plan_gets_out_of_the_way():
+    """No skeleton reaches the goal (the cup is nowhere the robot could pick it); the human walks through
+    the robot's start. Without ``evade`` Dynamic LGP stands still and is walked into; with it the robot
+    plans a park phase alone at every trigger and keeps clear."""
+    walk = np.stack([np.linspace(-2.0, 2.0, 41), np.full(41, -1.5)], axis=1)
+    human = HumanForecast(np.concatenate([walk, np.tile(walk[-1], (19, 1))]))
+    init = {("agent-free",), ("agent-avoid-human",)}
+    task = make_task("stuck", DOMAIN, SCENE, {"cup_red": (3.0, -3.0, 0.9)}, init, {("on", "cup_red", "table")},
+                     human)
+    config = PlannerConfig(timeout_steps=60, nlp=NLPSettings(retry_starts=1))
+    kept = ModeConfig("dynamic_in_time", True, "nearest", HumanObstacles("moving"), park=True)
+    still = run_segment(task, kept, config)
+    assert not still["goal_reached"] and not still["plans"]
+    assert np.ptp(np.asarray(still["robot_path"]), axis=0).max() == 0  # it never moved
+    assert still["interference"]["min_human_clearance"] < -0.1
+    evading = run_segment(task, ModeConfig("evading", True, "nearest", HumanObstacles("moving"), park=True,
+                                           evade=True), config)
+    assert not evading["goal_reached"]  # still no plan for the task ...
+    assert any(e["kind"] == "evade" and e["feasible"] for e in evading["nlp"])
+    robot = np.asarray(evading["robot_path"], float)
+    gaps = np.linalg.norm(robot[:60] - human.positions[:60], axis=1) - 0.2 - 0.1
+    assert gaps.min() >= -2e-3  # ... but out of the human's way
+    assert evading["interference"]["collisions_during_task"] == 0
+
+
+def test_evade_needs_dynamic_lgp_with_a_park_phase():
+    with pytest.raises(ConfigError, match="evade needs replan: true and park: true"):
+        ModeConfig("x", replan=True, park=False, evade=True)
+    with pytest.raises(ConfigError, match="evade needs"):
+        ModeConfig("x", replan=False, park=True, evade=True)

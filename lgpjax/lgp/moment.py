@@ -213,14 +213,16 @@ def _resolved(plan: Plan, tau: int, first: int, phases: list[Phase], solution: N
     return replace(plan, phases=new_phases, trajectory=trajectory, solution=solution, solution_start=t)
 
 
-def _park_only(task, mode, config, snap, forecast, out: Outcome, pid: str, timer):
-    """The goal holds: with ``park``, plan a park phase alone up to the forecast's end; else stay."""
+def _park_only(task, mode, config, snap, forecast, out: Outcome, pid: str, timer, nearest: bool = False):
+    """The goal holds: with ``park``, plan a park phase alone up to the forecast's end; else stay.
+
+    It ends on the goal's ``agent-at`` location (``nearest``: the location nearest the robot)."""
     out.plan = None
     until = park_end(forecast, mode)
     if until is None or until < 1:
         return out
     with timer("nlp"):
-        phases = timed_phases((), config.durations, park_until=until, park_at=_park_location(task, snap.robot))
+        phases = timed_phases((), config.durations, park_until=until, park_at=_park_location(task, snap.robot, nearest))
         problem = phases_problem(task, phases, snap.robot, snap.robot_prev, forecast, mode, config, f"{pid}|park")
     solution = (yield Solve((problem,), config.nlp.reopt_starts, RESOLVE))[0]
     out.nlp_events.append({"kind": "park", "step": snap.step, "skeleton_length": 0, "T": int(problem.T),
@@ -232,10 +234,11 @@ def _park_only(task, mode, config, snap, forecast, out: Outcome, pid: str, timer
     return out
 
 
-def _park_location(task: SegmentTask, robot: np.ndarray) -> str:
-    """Where a park-only plan ends: the goal's ``agent-at`` location, else the location nearest the robot."""
+def _park_location(task: SegmentTask, robot: np.ndarray, nearest: bool = False) -> str:
+    """Where a park-only plan ends: the goal's ``agent-at`` location (unless ``nearest``), else the location
+    nearest the robot."""
     goal = [f[1] for f in task.problem.goal_pos if f[0] == "agent-at" and len(f) == 2]
-    if goal:
+    if goal and not nearest:
         return goal[0]
     return min(task.scene.locations, key=lambda loc: float(np.linalg.norm(np.asarray(loc.center) - robot))).name
 
@@ -251,7 +254,8 @@ def _search(task, mode, config, snap, forecast, state, out: Outcome, pid: str, t
     if skeletons and not skeletons[0]:  # the goal holds already
         return (yield from _park_only(task, mode, config, snap, forecast, out, pid, timer))
     if not skeletons:
-        return _no_plan(out, mode, error or "the search found no skeleton")
+        return (yield from _no_plan_or_evade(task, mode, config, snap, forecast, out, pid, timer,
+                                             error or "the search found no skeleton"))
     with timer("ranking"):
         candidates = [Candidate(s, k, candidate_variants(task, s, snap.robot, snap.robot_prev, forecast, mode, config,
                                                          problem_id=f"{pid}|k{k}"))
@@ -316,8 +320,9 @@ def _search(task, mode, config, snap, forecast, state, out: Outcome, pid: str, t
             continue
         # a later candidate is held while earlier ones are retried
     event(False, length, None, None)
-    return _no_plan(out, mode, f"no feasible skeleton among the {len(order)} ranked (of {count} tie-shortest) "
-                               f"at step {t}")
+    return (yield from _no_plan_or_evade(task, mode, config, snap, forecast, out, pid, timer,
+                                         f"no feasible skeleton among the {len(order)} ranked (of {count} "
+                                         f"tie-shortest) at step {t}"))
 
 
 def _cheapest_feasible(solutions, tie_rtol: float) -> int | None:
@@ -329,6 +334,18 @@ def _cheapest_feasible(solutions, tie_rtol: float) -> int | None:
         if best is None or s.cost < solutions[best].cost - tie_rtol * max(1.0, abs(solutions[best].cost)):
             best = k
     return best
+
+
+def _no_plan_or_evade(task, mode, config, snap, forecast, out: Outcome, pid: str, timer, reason: str):
+    """No feasible plan: with ``mode.evade`` (Dynamic LGP with ``park``) the robot keeps clear of the
+    forecast human with a park phase alone until the next trigger searches again; else :func:`_no_plan`."""
+    out = _no_plan(out, mode, reason)
+    if not (mode.evade and mode.replan):
+        return out
+    out = yield from _park_only(task, mode, config, snap, forecast, out, f"{pid}|evade", timer, nearest=True)
+    if out.nlp_events and out.nlp_events[-1]["kind"] == "park":
+        out.nlp_events[-1]["kind"] = "evade"
+    return out
 
 
 def _no_plan(out: Outcome, mode: ModeConfig, reason: str) -> Outcome:

@@ -150,6 +150,10 @@ class ModeConfig:
         stays clear of the human after its own task.
       waits: idle lengths (steps) of the timing variants of each candidate (module
         docstring); ``(0,)``: no variants.
+      evade: Dynamic LGP with ``park`` only: when a trigger finds no feasible plan, the robot
+        plans a park phase alone (keeping clear of the forecast human, ending on the nearest
+        location's limit circle) instead of standing still, and searches again at the next
+        trigger (False: it stands still, the paper's behaviour).
     """
 
     name: str = "dynamic"
@@ -158,6 +162,7 @@ class ModeConfig:
     human_obstacles: HumanObstacles = HumanObstacles("current")
     park: bool = False
     waits: tuple[int, ...] = (0,)
+    evade: bool = False
 
     def __post_init__(self) -> None:
         if not self.name or not all(ch.isalnum() or ch in "_-" for ch in self.name):
@@ -169,6 +174,9 @@ class ModeConfig:
                 or len(set(waits)) != len(waits)):
             raise ConfigError(f"mode {self.name}: waits must be distinct integers >= 0 starting with 0, got {list(waits)}")
         object.__setattr__(self, "waits", waits)
+        if self.evade and not (self.replan and self.park):
+            raise ConfigError(f"mode {self.name}: evade needs replan: true and park: true (it plans a park phase "
+                              "alone when a trigger finds no plan)")
 
 
 SINGLE = ModeConfig("single", replan=False, init_mode="outer", human_obstacles=HumanObstacles("placements"))
