@@ -1,7 +1,7 @@
 """The predictor's pelvis error against lead time, on TRAINING participants: the default forecast margin.
 
     python bench/forecast_margin.py [--config configs/experiment_pred_repredict.yaml] [--count 8]
-        [--seeds 0 1] [--quantile 0.9] [--out bench/results/forecast_margin_<date>.json]
+        [--seeds 0 1] [--quantiles 0.5 0.75 0.9] [--windows 0 0.3 0.6] [--horizon 1.0] [--out FILE]
 
 Experiment B's robustness test re-predicts the human at every trigger from the recorded human's
 observed state. This script makes the same predictions (:func:`lgpjax.eval.prediction.predict_runs`,
@@ -13,11 +13,12 @@ lead ``k`` (steps after ``t``), the error ``e(t, k) = ||p_hat_t(k) - p(t + k)||`
 
 It prints and writes per lead second ``s`` the mean and the ``q``-quantiles of ``max_{k <= s / dt}
 e(t, k)`` (the worst error of a forecast up to that lead) and a margin schedule
-``[[lead_s, extra_m], ...]`` for ``human_obstacles.margin``: the window starting at lead ``s_i`` gets
-the ``--quantile`` of the worst error up to the window's end ``s_{i+1}`` (the last window: up to
-``--horizon``). A robot that keeps ``r_h + rho + extra`` from the forecast keeps ``r_h + rho`` from the
+``[[lead_s, extra_m], ...]`` for ``human_obstacles.margin`` per quantile of ``--quantiles``: the window
+starting at lead ``s_i`` gets that quantile of the worst error up to the window's end ``s_{i+1}`` (the
+last window: up to ``--horizon``, by default the trigger period: with re-prediction and re-solving at
+every trigger the robot executes only the first second of each plan, so the margin stops growing there). A robot that keeps ``r_h + rho + extra`` from the forecast keeps ``r_h + rho`` from the
 real human while the error stays below ``extra`` (triangle inequality), so the schedule covers the
-``--quantile`` share of forecasts in every window.
+quantile's share of forecasts in every window.
 """
 
 from __future__ import annotations
@@ -66,10 +67,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default=str(ROOT / "configs" / "experiment_pred_repredict.yaml"))
     parser.add_argument("--count", type=int, default=8, help="training-participant segments")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
-    parser.add_argument("--quantile", type=float, default=0.9)
-    parser.add_argument("--windows", type=float, nargs="+", default=[0.0, 1.0, 2.0],
+    parser.add_argument("--quantiles", type=float, nargs="+", default=[0.5, 0.75, 0.9])
+    parser.add_argument("--windows", type=float, nargs="+", default=[0.0, 0.3, 0.6],
                         help="window starts (s) of the schedule")
-    parser.add_argument("--horizon", type=float, default=3.0, help="end (s) of the last window's quantile")
+    parser.add_argument("--horizon", type=float, default=1.0,
+                        help="end (s) of the last window's quantile (default: the trigger period, 1 s)")
     parser.add_argument("--max-lead", type=float, default=10.0)
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
@@ -119,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
         for t, forecast in sorted(made.items()):
             rows.append(worst_error_by_lead(forecast.positions, recorded, t, max_steps))
     worst = np.asarray(rows)
-    leads = [round(s, 1) for s in np.arange(0.0, args.max_lead + 1e-9, 1.0)]
+    leads = sorted({round(s, 1) for s in np.arange(0.0, min(2.0, args.max_lead) + 1e-9, 0.1)}
+                   | {round(s, 1) for s in np.arange(0.0, args.max_lead + 1e-9, 1.0)})
     table = []
     for s in leads:
         column = worst[:, int(round(s / dt))]
@@ -127,14 +130,14 @@ def main(argv: list[str] | None = None) -> int:
         table.append({"lead_s": s, "n": int(column.size), "mean": float(column.mean()) if column.size else None,
                       **{f"q{int(100 * q)}": float(np.quantile(column, q)) if column.size else None
                          for q in (0.5, 0.75, 0.9, 0.95)}})
-    schedule = schedule_from(worst, dt, args.windows, args.horizon, args.quantile)
+    schedules = {str(q): schedule_from(worst, dt, args.windows, args.horizon, q) for q in args.quantiles}
     result = {
         "command": "python bench/forecast_margin.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "config": str(args.config), "recordings": sorted({s.recording for s in chosen}),
         "segments": [[s.recording, int(s.start), int(s.end)] for s in chosen], "seeds": list(args.seeds),
         "test_recordings_excluded": sorted(test), "forecasts": int(worst.shape[0]),
-        "worst_error_up_to_lead": table, "quantile": args.quantile, "windows_s": args.windows,
-        "horizon_s": args.horizon, "schedule": schedule, "prediction_seconds": seconds,
+        "worst_error_up_to_lead": table, "windows_s": args.windows,
+        "horizon_s": args.horizon, "schedules": schedules, "prediction_seconds": seconds,
         "host": platform.node(), "date": datetime.now().isoformat(timespec="seconds"),
     }
     out = Path(args.out) if args.out else ROOT / "bench" / "results" / (
@@ -146,7 +149,9 @@ def main(argv: list[str] | None = None) -> int:
         if row["n"]:
             print(f"{row['lead_s']:>7.1f} {row['n']:>6} {row['mean']:>7.3f} {row['q50']:>7.3f} {row['q75']:>7.3f} "
                   f"{row['q90']:>7.3f} {row['q95']:>7.3f}")
-    print(f"schedule (q{args.quantile}): {schedule}  -> {out}")
+    for q, schedule in schedules.items():
+        print(f"schedule (quantile {q}): {schedule}")
+    print(f"-> {out}")
     return 0
 
 
