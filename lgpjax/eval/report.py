@@ -467,10 +467,15 @@ def _mode_text(mode, config: ExperimentConfig) -> str:
     """One line saying what a mode does."""
     how = "Dynamic LGP, re-planning every trigger" if mode.replan else "single planning at step 0, open loop"
     parts = [f"{mode.name}: {how}", f"{mode.init_mode} initial paths", f"human discs {mode.human_obstacles.kind}"]
+    if mode.human_obstacles.margin:
+        parts.append("forecast margin " + ", ".join(f"+{extra:g} m from {lead:g} s"
+                                                    for lead, extra in mode.human_obstacles.margin))
     if mode.park:
         parts.append("a final park phase until the human's forecast ends")
     if len(mode.waits) > 1:
         parts.append("timing variants waiting " + "/".join(str(w) for w in mode.waits) + " steps")
+    if mode.evade:
+        parts.append("a park phase alone when a trigger finds no plan (evade)")
     if mode.replan:
         parts.append(f"feasibility check {config.planner.feasibility_check}")
     return ", ".join(parts)
