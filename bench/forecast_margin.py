@@ -16,9 +16,10 @@ e(t, k)`` (the worst error of a forecast up to that lead) and a margin schedule
 ``[[lead_s, extra_m], ...]`` for ``human_obstacles.margin`` per quantile of ``--quantiles``: the window
 starting at lead ``s_i`` gets that quantile of the worst error up to the window's end ``s_{i+1}`` (the
 last window: up to ``--horizon``, by default the trigger period: with re-prediction and re-solving at
-every trigger the robot executes only the first second of each plan, so the margin stops growing there). A robot that keeps ``r_h + rho + extra`` from the forecast keeps ``r_h + rho`` from the
-real human while the error stays below ``extra`` (triangle inequality), so the schedule covers the
-quantile's share of forecasts in every window.
+every trigger the robot executes only the first second of each plan, so the margin stops growing there).
+A robot that keeps ``r_h + rho + extra`` from the forecast keeps ``r_h + rho`` from the real human while
+the error stays below ``extra`` (triangle inequality), so the schedule covers the quantile's share of
+forecasts in every window.
 """
 
 from __future__ import annotations

@@ -120,7 +120,8 @@ def margin_windows(margin: tuple[tuple[float, float], ...], dt: float, last: int
     if not margin:
         return [(0, last, 0.0)]
     starts = [int(np.ceil(entry[0] / dt - 1e-9)) for entry in margin] + [last + 1]
-    return [(a, min(b - 1, last), float(entry[1])) for entry, a, b in zip(margin, starts, starts[1:]) if a <= min(b - 1, last)]
+    windows = [(a, min(b - 1, last), float(entry[1])) for entry, a, b in zip(margin, starts, starts[1:])]
+    return [(a, b, extra) for a, b, extra in windows if a <= b]
 
 
 def human_at(forecast: HumanForecast, scene: Scene) -> np.ndarray:
