@@ -12,8 +12,10 @@ Entry points:
 
 * :func:`solve_problems`: host level, ``NLPProblem`` in, ``NLPSolution`` out, optional
   fixed shapes (``bucket=``, ``batch_size=``) and multi-start;
-* :func:`solve`: a padded :class:`~lgpjax.nlp.batch.ProblemBatch`, with compaction of
-  finished problems between chunks of Newton steps (``chunk_iterations``);
+* :func:`solve`: a padded :class:`~lgpjax.nlp.batch.ProblemBatch`; finished problems stop
+  costing: on CPUs in one call at one width (lane chunks without a running problem skipped,
+  running lanes sorted first every ``sort_iterations`` steps), elsewhere by compaction between
+  calls of ``chunk_iterations`` steps;
 * :func:`solve_device`: a device-resident batch, one jitted call, no host copies.
 
 Precision: float64 by default, enabled in a scope (``jax.enable_x64``) inside these calls
@@ -263,11 +265,12 @@ def _solve_sorted_jit(batch: ProblemBatch, prm: SolverParams, live: Array, stati
 
     Rounds of up to ``round_ticks`` batch steps; after each, when that leaves fewer chunks to
     compute (:func:`_sort_pays`), the lanes (state and problem data) are permuted so that the
-    running ones come first (a stable sort on ``inner_done``). The
-    per-lane work runs in chunks of lanes that are skipped when none of their lanes runs
-    (:func:`lgpjax.nlp.newton.per_problem`), so a round costs about ``ceil(running / chunk)``
-    chunks, without compiling smaller widths. Lanes where ``live`` is False (padding) start done.
-    At the end the lanes are put back in their order.
+    running ones come first (a stable sort on ``inner_done``). Each step runs chunk by chunk
+    (:func:`tick_in_chunks`, :data:`TICK_LANES` lanes; a width that is not a multiple of it takes
+    whole-batch steps whose per-lane work skips idle chunks, :func:`lgpjax.nlp.newton.per_problem`),
+    so a round costs about ``ceil(running / TICK_LANES)`` chunks, without compiling smaller widths.
+    Lanes where ``live`` is False (padding) start done. At the end the lanes are put back in their
+    order.
     """
     prm = _params(prm, batch.init.dtype)
     width = batch.init.shape[0]
