@@ -100,8 +100,8 @@ def main(argv: list[str] | None = None) -> int:
             mdp = build_mdp(job.instance)
             per_seed = []
             for seed in range(args.seeds):
-                plan = choose_plan(bundle, mdp, job.instance, job.observed, job.scene, np.random.default_rng(seed))
                 at = plan_start(bundle.config, job.observed, job.instance)
+                plan = choose_plan(bundle, mdp, job.instance, job.observed, job.scene, np.random.default_rng(seed), at)
                 where = {o: loc for o, loc in job.instance.initial.items() if o != job.instance.held}
                 xy = {o: np.asarray(p[:2], float) for o, p in job.observed.objects.items()}
                 legs = plan_legs(plan.actions, job.instance.objects, where, at.start, xy, job.scene, at.location,

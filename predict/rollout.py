@@ -509,15 +509,16 @@ def candidate_plans(bundle: ModelBundle, mdp, instance, rng: np.random.Generator
     return [replace(p, actions=tuple(strip_cycles(p.actions, mdp, s0))) for p in plans]
 
 
-def choose_plan(bundle: ModelBundle, mdp, instance, observed: ObservedHuman, scene: Scene, rng: np.random.Generator):
+def choose_plan(bundle: ModelBundle, mdp, instance, observed: ObservedHuman, scene: Scene, rng: np.random.Generator,
+                at: PlanStart | None = None):
     """Of :func:`candidate_plans`, the one with the least :func:`plan_walk` (discount ``rollout.walk_discount``,
-    the first leg weighted by the human's facing with ``rollout.facing_weight``) from :func:`plan_start` (the
-    first on ties; a plan that misses the goal only when all do)."""
+    the first leg weighted by the human's facing with ``rollout.facing_weight``) from ``at`` (None:
+    :func:`plan_start` of ``observed``; the first on ties; a plan that misses the goal only when all do)."""
     rc = bundle.config.rollout
     plans = candidate_plans(bundle, mdp, instance, rng)
     if len(plans) == 1:
         return plans[0]
-    at = plan_start(bundle.config, observed, instance)
+    at = plan_start(bundle.config, observed, instance) if at is None else at
     where = {o: loc for o, loc in instance.initial.items() if o != instance.held}
     xy = {o: np.asarray(observed.objects[o][:2], float) for o in instance.objects}
     costs = [plan_walk(p.actions, instance.objects, where, at.start, xy, scene, rc.walk_discount, at.location,
@@ -532,12 +533,12 @@ def _rollout(bundle: ModelBundle, observed: ObservedHuman, instance, scene: Scen
     ``(forecast, details)``."""
     rng = np.random.default_rng(seed)
     mdp = build_mdp(instance)
-    plan = choose_plan(bundle, mdp, instance, observed, scene, rng)
+    at = plan_start(bundle.config, observed, instance)  # one start for the choice and the execution
+    plan = choose_plan(bundle, mdp, instance, observed, scene, rng, at)
     state = _Rollout(bundle, observed, scene, rng)
     where = {o: loc for o, loc in instance.initial.items() if o != instance.held}
     rc = bundle.config.rollout
-    steps = _plan_targets(state, plan.actions, instance.objects, where, plan_start(bundle.config, observed, instance),
-                          rc.facing_weight, instance.held or None)
+    steps = _plan_targets(state, plan.actions, instance.objects, where, at, rc.facing_weight, instance.held or None)
     for i, (action, location, obj, _) in enumerate(steps):
         if action in GO_ACTIONS:
             nxt = steps[i + 1] if i + 1 < len(steps) else None

@@ -83,24 +83,20 @@ def lane_chunk(static: SolverStatic) -> int:
     return 0 if jax.default_backend() == "gpu" else 2
 
 
-def skipping_chunks(fn, args, active: Array, chunk: int, otherwise=None):
+def skipping_chunks(fn, args, active: Array, chunk: int):
     """``fn`` (a function of a batch) over consecutive chunks of ``chunk`` lanes (``lax.map``), where a
-    chunk with no ``active`` lane is not computed: its outputs are zeros, or ``otherwise(*chunk_args)``
-    (of the same structure as ``fn``'s) when given.
+    chunk with no ``active`` lane is not computed: its outputs are zeros.
 
     On CPUs a ``lax.cond`` inside the sequential map runs only its taken branch, so the cost
-    follows the number of chunks holding an active lane; with the active lanes gathered
-    first (:func:`lgpjax.nlp.solver` sorts them between rounds) that is ``ceil(active / chunk)``
-    at one compiled batch width. The width must be a multiple of ``chunk``.
+    follows the number of chunks holding an active lane, at one compiled batch width. The width
+    must be a multiple of ``chunk``.
     """
     width = active.shape[0]
     n = width // chunk
     xs = jax.tree.map(lambda a: a.reshape((n, chunk) + a.shape[1:]), args)
     shape = jax.eval_shape(fn, *jax.tree.map(lambda a: a[0], xs))
 
-    def zeros(x):
-        if otherwise is not None:
-            return otherwise(*x)
+    def zeros(_):
         return jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shape)
 
     def body(item):
@@ -259,9 +255,10 @@ def resolve_linear_solver(static: SolverStatic, width: int) -> str:
 
 SOLVE_LANES = (8, 4)
 """Chunk widths of the linear solve when its chunks are skipped (:func:`solve_bands` with ``active``):
-the first that divides the batch width. The per-step recursion costs about the same per lane in
-chunks of 16 as over 64 lanes at once (measured on 2 CPU cores: 0.22 against 0.39 ms per lane of
-512 steps), so chunking loses nothing and lets finished chunks be skipped."""
+the first that is narrower than the batch and divides its width (in the CPU sorted solve, whose
+steps run on 8 lanes at a time, that is 4). The per-step recursion over 512 steps cost, in process
+CPU time on 2 cores, 1.2 / 1.3 / 1.5 / 2.5 ms for 1 / 4 / 8 / 16 lanes: a narrow chunk costs little
+more than one lane, so skipping idle chunks pays at the tail of a solve."""
 
 
 def solve_bands(D: Array, L1: Array, L2: Array, rhs: Array, static: SolverStatic, active: Array | None = None) -> Array:
@@ -295,10 +292,10 @@ def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic
     running = ~st.done & ~st.inner_done
     with jax.named_scope("assembly"):
         D, L1, L2, grad = per_problem(static, lambda s, p: damped_system(s, p, static), st, batch, active=running)
-        # lanes that take no step: the identity system (dx = 0), whatever their skipped chunk left
-        D = jnp.where(running[:, None, None, None], D, jnp.eye(2, dtype=D.dtype))
-        L1, L2 = (jnp.where(running[:, None, None, None], L, 0.0) for L in (L1, L2))
-        grad = jnp.where(running[:, None, None], grad, 0.0)
+        if lane_chunk(static) > 0:  # chunks may have been skipped: their lanes get the identity system (dx = 0)
+            D = jnp.where(running[:, None, None, None], D, jnp.eye(2, dtype=D.dtype))
+            L1, L2 = (jnp.where(running[:, None, None, None], L, 0.0) for L in (L1, L2))
+            grad = jnp.where(running[:, None, None], grad, 0.0)
     with jax.named_scope("linear_solve"):
         dx = -solve_bands(D, L1, L2, grad, static, active=running)
     slope = jnp.sum(grad * dx, axis=(1, 2))

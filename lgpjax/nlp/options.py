@@ -90,7 +90,8 @@ class SolverOptions:
         this many Newton steps and, between them, the running problems are gathered into a
         smaller batch (a power of two).
       sort_iterations: on CPUs, Newton steps between two sorts of the running lanes (see
-        ``chunk_iterations``; measured on 64 mixed NLPs: 4 best, 2 and 8 within 10 %).
+        ``chunk_iterations``; measured on 64 mixed NLPs, process CPU time: 2 / 4 / 8 steps
+        1.95 / 2.06 / 2.24 s with lane chunks of 4, 1.48 / 1.48 s for 2 / 4 with chunks of 2).
       starts: multi-start: every problem is solved from this many initialisations in the
         same batch (the given / default path and ``starts - 1`` detours,
         :mod:`lgpjax.nlp.multistart`) and the best feasible result is kept.

@@ -290,7 +290,7 @@ def _solve_sorted_jit(batch: ProblemBatch, prm: SolverParams, live: Array, stati
         st = run_ticks(st, b, static, prm, ticks, chunked=chunked)
         return (t + ticks,) + jax.lax.cond(_sort_pays(st.inner_done, group), _running_first, lambda *c: c, st, b, lanes)
 
-    lanes = jnp.arange(batch.init.shape[0], dtype=jnp.int32)
+    lanes = jnp.arange(width, dtype=jnp.int32)
     _, state, _, lanes = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), state, batch, lanes))
     state = jax.tree.map(lambda a: a[jnp.argsort(lanes)], state)
     return jax.vmap(lambda s, p: finish(s, p, prm))(state, batch)
