@@ -163,6 +163,45 @@ def test_sorted_rounds_equal_one_call_and_padding_is_inert():
     assert solver.compiled_variants() == count  # the second order reused the compiled solver
 
 
+def test_thread_groups_deal_every_lane_once_in_balanced_groups():
+    """Sorted by decreasing horizon and dealt out in a snake order: every lane once, group sizes within
+    one, each group holding long and short horizons; narrow batches stay whole."""
+    horizons = [70, 450, 100, 420, 140, 380, 170, 350, 210, 310, 240, 280, 90, 400, 120, 330, 60, 200]
+    groups = solver._thread_groups(horizons, 2)
+    assert len(groups) == 2
+    assert sorted(np.concatenate(groups).tolist()) == list(range(len(horizons)))
+    assert abs(groups[0].size - groups[1].size) <= 1
+    load = [sum(horizons[i] for i in g) for g in groups]
+    assert abs(load[0] - load[1]) <= max(horizons) - min(horizons)
+    assert all(np.all(np.diff(g) > 0) for g in groups)
+    assert len(solver._thread_groups(horizons, 8)) == 2  # 18 lanes: two groups of 8 lanes or more, not 8
+    assert [g.tolist() for g in solver._thread_groups(horizons[:15], 2)] == [list(range(15))]
+
+
+def test_threads_split_a_batch_and_change_no_result(monkeypatch):
+    """``threads=2``: the lanes are solved in two calls on two host threads, each problem's result that
+    of its solve alone (as in one thread)."""
+    import threading
+
+    problems = [replace(p, id=f"{p.id}-{k}") for k in range(2) for p in ref.skeleton_instances()]
+    alone = {p.id: ref.solve_alone(p, replace(ref.FAST, homotopy=False)) for p in ref.skeleton_instances()}
+    seen = []
+    real_solve = solver.solve
+
+    def recording(batch, options, **kw):
+        seen.append((threading.get_ident(), kw.get("live")))
+        return real_solve(batch, options, **kw)
+
+    monkeypatch.setattr(solver, "solve", recording)
+    out = solve_problems(problems, SolverOptions(homotopy=False, threads=2), bucket=ref.SMALL, batch_size=16)
+    assert sorted(live for _, live in seen) == [8, 8]
+    assert len({ident for ident, _ in seen}) == 2 and threading.get_ident() not in {i for i, _ in seen}
+    for a, p in zip(out, problems):
+        b = alone[p.id.rsplit("-", 1)[0]]
+        assert a.id == p.id
+        assert_same(replace(a, id=b.id), b, atol=1e-6, what=p.id)
+
+
 def test_skipping_chunks_computes_active_chunks_only():
     """``skipping_chunks``: the active lanes' outputs equal the plain map's; chunks without an active lane
     are not computed (their outputs are zeros, where the function would give ones)."""

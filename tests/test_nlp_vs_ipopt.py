@@ -189,3 +189,27 @@ def test_homotopy_starts_leave_the_narrow_gap_like_the_best_ipopt_start():
     # without the homotopy starts the JAX solver stays in the gap (what the starts are for)
     narrow = ref.solve_batch(problems, replace(ref.FAST, homotopy=False))
     assert any(s.cost > 3 * j.cost for s, j in zip(narrow, default))
+
+
+def test_homotopy_starts_pass_a_crossing_human_on_the_side_ipopt_takes():
+    """``lgpjax nlp example --seed 303`` instance 10: between two holds the straight path walks into a
+    human disc crossing the room. From it the JAX solver squeezes past between the human and the
+    table at over 2x IPOPT's cost; the homotopy starts round the moving disc (there is no gap between
+    static discs here) reach IPOPT's basin."""
+    from lgpjax.nlp import SolverOptions, solve_problems
+    from lgpjax.nlp.multistart import homotopy_paths
+
+    p = instances.example_problems(11, 303)[10]
+    assert any(o.centers is not None for o in p.obstacles)
+    paths = homotopy_paths(p)
+    assert len(paths) == 2
+    static_only = replace(p, obstacles=tuple(o for o in p.obstacles if o.centers is None))
+    assert homotopy_paths(static_only) == []  # the moving disc alone makes the starts
+    ipopt = solve_problems_ipopt([p] + [replace(p, init=x) for x in paths])
+    best = min(s.cost for s in ipopt if s.feasible)
+    (one,) = solve_problems([p], SolverOptions(homotopy=False))
+    (default,) = solve_problems([p], SolverOptions())
+    assert one.feasible and one.cost > 2 * best, (one.cost, best)  # a real bad basin
+    assert default.feasible and default.max_violation <= DEFAULT_TOL
+    assert default.cost <= 1.03 * best, (default.cost, best)
+    assert default.cost == pytest.approx(ref.cost(p, default.trajectory), rel=1e-9)

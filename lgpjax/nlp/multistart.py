@@ -18,8 +18,12 @@ stretch on the left and on the right of its chord ``x_a -> x_b``: the path is pu
 sideways by ``A sin(pi (s - a) / (b - a)) n`` with ``A`` the smallest offset that clears every
 such disc on that side by ``HOMOTOPY_BAND`` at its position along the chord (a disc at
 fraction ``u`` of the chord, lateral offset ``c`` and reach ``R`` needs
-``A sin(pi u) >= c + R + band`` on the left). A problem whose stretches thread no gap gets no
-extra start (on the mixed benchmark problems about one in five gets two).
+``A sin(pi u) >= c + R + band`` on the left). A moving disc that a straight stretch meets (closer
+than ``reach + HOMOTOPY_BAND`` at the same step) makes two classes alone, passing it on either side
+(in space-time: ahead of it or behind it); it is cleared as a static disc at its centre of closest
+approach. (Without it, a problem whose straight path walks into a crossing human squeezed past in
+front of it at 2.3x the cost of IPOPT's path behind it.) A problem whose stretches thread no gap
+and meet no moving disc gets no extra start.
 """
 
 from __future__ import annotations
@@ -83,17 +87,51 @@ def _free_stretches(problem: NLPProblem, full: np.ndarray):
         yield int(a), int(b), length, along, np.array([-along[1], along[0]])
 
 
+def _moving_crossings(problem: NLPProblem, full: np.ndarray, a: int, b: int, along: np.ndarray,
+                      normal: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(u, c, reach)`` of every moving disc that the stretch ``a -> b`` of the path ``full`` (steps
+    ``0..T``) passes closer than ``reach + HOMOTOPY_BAND`` at some free step ``a < s < b`` inside the
+    disc's window, the disc's ends at ``a`` and ``b`` clear of the path's: the disc at its step of
+    closest approach ``s*`` taken as a static one (chord fraction ``u`` of its centre at ``s*``,
+    lateral offset ``c``)."""
+    us, cs, rs = [], [], []
+    steps = np.arange(a + 1, b)
+    for o in problem.obstacles:
+        if o.centers is None:
+            continue
+        lo, hi = (0, problem.T) if o.window is None else o.window
+        s = steps[(steps >= lo) & (steps <= hi)]
+        if s.size == 0:
+            continue
+        centers = np.asarray(o.centers, np.float64)
+        reach = o.radius + problem.robot_radius + problem.margin
+        clear = reach + HOMOTOPY_BAND
+        gap = np.hypot(*(full[s] - centers[s]).T)
+        k = int(np.argmin(gap))
+        ends_free = (np.hypot(*(centers[a] - full[a])) > clear) and (np.hypot(*(centers[b] - full[b])) > clear)
+        if gap[k] < clear and ends_free:
+            rel = centers[s[k]] - full[a]
+            us.append(float(rel @ along) / length)
+            cs.append(float(rel @ normal))
+            rs.append(reach)
+    return np.asarray(us, np.float64), np.asarray(cs, np.float64), np.asarray(rs, np.float64)
+
+
 def homotopy_paths(problem: NLPProblem) -> list[np.ndarray]:
     """The homotopy starts of ``problem`` (module docstring): ``[]`` when no free stretch of its
-    initial path threads a gap between static discs, else the two paths ``[T, 2]`` going round
-    the discs of each such stretch on the left and on the right."""
+    initial path threads a gap between static discs or meets a moving disc, else the two paths
+    ``[T, 2]`` going round the discs of each such stretch on the left and on the right.
+
+    A moving disc that the straight stretch meets (closer than its reach plus the band at the same
+    step) splits the paths into two classes alone, passing it on either side (in space-time: before
+    or after it); it enters the amplitudes as a static disc at its centre of closest approach."""
     base = np.asarray(initial_path(problem) if problem.init is None else problem.init, dtype=np.float64)
     static = [o for o in problem.obstacles if o.centers is None]
-    if not static:
+    if len(static) == len(problem.obstacles) and not static:
         return []
-    centers = np.array([o.center for o in static], dtype=np.float64)
-    reach = np.array([o.radius for o in static]) + problem.robot_radius + problem.margin
-    windows = np.array([(0, problem.T) if o.window is None else o.window for o in static], dtype=np.int64)
+    centers = np.array([o.center for o in static], dtype=np.float64).reshape(-1, 2)
+    reach = np.array([o.radius for o in static], dtype=np.float64) + problem.robot_radius + problem.margin
+    windows = np.array([(0, problem.T) if o.window is None else o.window for o in static], dtype=np.int64).reshape(-1, 2)
     full = np.vstack([np.asarray(problem.x0, np.float64)[None], base])  # steps 0..T
     bumps = []  # (a, b, normal, left amplitude, right amplitude)
     for a, b, length, along_unit, normal in _free_stretches(problem, full):
@@ -104,11 +142,13 @@ def homotopy_paths(problem: NLPProblem) -> list[np.ndarray]:
         clear = reach + HOMOTOPY_BAND
         ends_free = (np.hypot(*(centers - full[a]).T) > clear) & (np.hypot(*(centers - full[b]).T) > clear)
         near = present & ends_free & (u > 0.0) & (u < 1.0) & (np.abs(c) < clear)
-        if not (np.any(near & (c > 0)) and np.any(near & (c <= 0))):
-            continue  # no gap: discs (if any) on one side only
-        sine = np.maximum(np.sin(np.pi * u[near]), _MIN_SINE)
-        left = float(np.max((c[near] + reach[near] + HOMOTOPY_BAND) / sine))
-        right = float(np.min((c[near] - reach[near] - HOMOTOPY_BAND) / sine))
+        mu, mc, mr = _moving_crossings(problem, full, a, b, along_unit, normal, length)
+        if not (np.any(near & (c > 0)) and np.any(near & (c <= 0))) and mu.size == 0:
+            continue  # no gap (discs, if any, on one side only) and no moving disc met
+        u, c, r = np.concatenate([u[near], mu]), np.concatenate([c[near], mc]), np.concatenate([reach[near], mr])
+        sine = np.maximum(np.sin(np.pi * np.clip(u, 0.0, 1.0)), _MIN_SINE)
+        left = float(np.max((c + r + HOMOTOPY_BAND) / sine))
+        right = float(np.min((c - r - HOMOTOPY_BAND) / sine))
         bumps.append((a, b, normal, max(left, 0.0), min(right, 0.0)))
     if not bumps:
         return []

@@ -57,7 +57,9 @@ class SolverOptions:
 
     Attributes (static: a change compiles a new solver):
       outer_iterations: budget of augmented-Lagrangian (multiplier) updates.
-      inner_iterations: budget of damped Newton steps per outer iteration.
+      inner_iterations: budget of damped Newton steps per outer iteration. (12 took 4-8 % fewer
+        Newton steps on 192 benchmark and example NLPs, but stopped an obstacle-free problem
+        1 mm from its exact optimum, where 8 stops within 0.05 mm.)
       line_search_steps: number of candidate step lengths ``1, 1/2, ..., 2^{1-n}``.
       dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU).
       block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
@@ -99,6 +101,13 @@ class SolverOptions:
         same batch, round those discs on the left and on the right
         (:func:`lgpjax.nlp.multistart.homotopy_paths`); the best feasible result is kept.
         Host side only (it changes the batch, not the compiled solver).
+      threads: :func:`lgpjax.nlp.solver.solve_problems` on CPUs (sorted solve, no mesh) splits a
+        batch of at least 16 lanes into up to this many parts (of 8 lanes at least) of similar horizons and
+        solves them at once in as many host threads, one XLA computation per core (one solve
+        runs on one core: its ops are too small for XLA's own threads). None: the cores this
+        process may run on (``os.sched_getaffinity``); 1: one part. Measured on 2 cores: 64 mixed
+        NLPs (84 lanes with their homotopy starts) in 1.5 s against 3.1 s in one part. Host side
+        only: a part is a batch like any other (results equal up to rounding, as for any width).
 
     Attributes (traced: a change reuses the compiled solver):
       tol: feasibility tolerance on ``max_violation`` (m).
@@ -136,6 +145,7 @@ class SolverOptions:
     sort_iterations: int = 4
     starts: int = 1
     homotopy: bool = True
+    threads: int | None = None
     tol: float = DEFAULT_TOL
     violation_target: float = 0.1
     mu_init: float = 1e4
@@ -155,6 +165,10 @@ class SolverOptions:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise bad(name, value, "an integer >= 1")
+        if self.threads is not None and (
+            not isinstance(self.threads, int) or isinstance(self.threads, bool) or self.threads < 1
+        ):
+            raise bad("threads", self.threads, "None or an integer >= 1")
         if not isinstance(self.homotopy, bool):
             raise bad("homotopy", self.homotopy, "True or False")
         if self.chunk_iterations is not None and (

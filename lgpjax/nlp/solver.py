@@ -26,8 +26,10 @@ for 1e-3 m feasibility and 1 % cost agreement with IPOPT. ``dtype="float32"`` is
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 from typing import NamedTuple
 
@@ -399,6 +401,35 @@ def _better(a: NLPSolution, b: NLPSolution) -> bool:
     return a.cost < b.cost if a.feasible else a.max_violation < b.max_violation
 
 
+MIN_THREAD_LANES = TICK_LANES
+"""A CPU batch is split over threads (:func:`_thread_groups`) into parts of at least this many lanes (one
+chunk of :data:`TICK_LANES`): a batch of fewer than twice as many stays whole."""
+
+
+def _threads(options: SolverOptions, mesh) -> int:
+    """Host threads for :func:`solve_problems`: ``options.threads`` (None: the cores this process may
+    use) on a CPU sorted solve without a mesh, else 1."""
+    if mesh is not None or jax.default_backend() != "cpu" or not _sorts(options, mesh):
+        return 1
+    if options.threads is not None:
+        return options.threads
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _thread_groups(horizons: Sequence[int], threads: int) -> list[np.ndarray]:
+    """The lanes ``0..n-1`` split into ``k = min(threads, n // MIN_THREAD_LANES)`` groups (at least one) of
+    similar work: sorted by decreasing horizon and dealt out in a snake order (0, 1, .., k-1, k-1, .., 0,
+    ...), each group in increasing lane order. One group holds every lane."""
+    n = len(horizons)
+    k = max(1, min(threads, n // MIN_THREAD_LANES))
+    if k == 1:
+        return [np.arange(n)]
+    ranked = np.argsort(-np.asarray(horizons), kind="stable")
+    turn = np.arange(n) % (2 * k)
+    owner = np.where(turn < k, turn, 2 * k - 1 - turn)
+    return [np.sort(ranked[owner == g]) for g in range(k)]
+
+
 def solve_problems(
     problems: Sequence[NLPProblem],
     options: SolverOptions = SolverOptions(),
@@ -435,22 +466,31 @@ def solve_problems(
     expanded, owner = expand_starts(problems, options.starts, options.homotopy)
     bucket = bucket_for(expanded, options.step_multiple) if bucket is None else bucket
     n = len(expanded)
+    groups = _thread_groups([p.T for p in expanded], _threads(options, mesh))
     if batch_size is not None:
         width = int(batch_size)
     elif _sorts(options, mesh):
-        width = sorted_width(n)
+        width = sorted_width(max(g.size for g in groups))
     else:
         width = batch_width(n, mesh)
     if width < len(problems) * options.starts:
         raise ConfigError(f"batch_size={batch_size} cannot hold {len(problems) * options.starts} problems "
                           f"({len(problems)} x {options.starts} starts)")
     host = build_batch(expanded, bucket)
-    parts = []
-    for lo in range(0, n, width):  # a fixed width too narrow for the homotopy starts: several calls of it
-        index = np.arange(lo, min(lo + width, n))
+    # a fixed width too narrow for a group (the homotopy starts): several calls of it
+    calls = [g[lo:lo + width] for g in groups for lo in range(0, g.size, width)]
+
+    def solve_call(index: np.ndarray) -> BatchSolution:
         batch = take(host, np.concatenate([index, np.zeros(width - index.size, int)]))
-        parts.append(jax.device_get(solve(batch, options, mesh=mesh, live=index.size)))
-    out = jax.tree.map(lambda *a: np.concatenate(a), *parts) if len(parts) > 1 else parts[0]
+        return jax.device_get(solve(batch, options, mesh=mesh, live=index.size))
+
+    if len(groups) > 1:
+        with ThreadPoolExecutor(len(groups)) as pool:
+            parts = list(pool.map(solve_call, calls))
+    else:
+        parts = [solve_call(index) for index in calls]
+    order = np.concatenate(calls)
+    out = jax.tree.map(lambda *a: np.concatenate([x[:i.size] for x, i in zip(a, calls)])[np.argsort(order)], *parts)
     elapsed = (time.perf_counter() - start) / len(problems)
     results: list[NLPSolution | None] = [None] * len(problems)
     iterations = [0] * len(problems)
