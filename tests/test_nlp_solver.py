@@ -262,6 +262,8 @@ def test_solve_and_solve_device_agree_with_solve_problems():
 BAD_OPTIONS = [
     (dict(outer_iterations=0), "outer_iterations"),
     (dict(inner_iterations=2.5), "inner_iterations"),
+    (dict(correction_from_outer=-1), "correction_from_outer"),
+    (dict(threads=0), "threads"),
     (dict(line_search_steps=True), "line_search_steps"),
     (dict(dtype="float16"), "dtype"),
     (dict(linear_solver="dense"), "linear_solver"),

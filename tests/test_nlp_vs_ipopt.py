@@ -213,3 +213,48 @@ def test_homotopy_starts_pass_a_crossing_human_on_the_side_ipopt_takes():
     assert default.feasible and default.max_violation <= DEFAULT_TOL
     assert default.cost <= 1.03 * best, (default.cost, best)
     assert default.cost == pytest.approx(ref.cost(p, default.trajectory), rel=1e-9)
+
+
+def test_second_order_correction_puts_a_tangent_step_back_on_its_circle():
+    """A point on a waypoint circle moved along the tangent lands, corrected, on the circle again
+    (the linearised residual of a tangent step is 0), at the same angle as the uncorrected point; an
+    off-circle point keeps its linearised residual; steps without an equality do not move."""
+    import jax
+    import jax.numpy as jnp
+
+    from lgpjax.nlp import derivatives
+    from lgpjax.nlp.batch import build_batch, to_device
+    from lgpjax.nlp.newton import second_order_correction
+
+    p = _free_problem()
+    with jax.enable_x64(True):
+        b = jax.tree.map(lambda a: a[0], to_device(build_batch([p], ref.SMALL), "float64"))
+        c, r, T = np.asarray(p.waypoints[0].center), p.waypoints[0].radius, p.T
+        x_old = np.array(b.init)
+        x_old[T - 1] = c + r * np.array([np.cos(0.3), np.sin(0.3)])  # on the circle
+        x_old[T - 2] = c + (r + 0.05) * np.array([np.cos(1.0), np.sin(1.0)])  # not on it (no equality here)
+        tangent = np.array([-np.sin(0.3), np.cos(0.3)])
+        x_new = x_old.copy()
+        x_new[T - 1] += 0.2 * tangent
+        x_new[: T - 1] += 0.01
+        geom = derivatives.geometry(jnp.asarray(x_old), b, derivatives.disc_planes(b))
+        out = np.asarray(second_order_correction(jnp.asarray(x_old), geom, jnp.asarray(x_new), b))
+    assert np.hypot(*(out[T - 1] - c)) == pytest.approx(r, abs=1e-12)
+    ang = lambda z: np.arctan2(*(z - c)[::-1])  # noqa: E731
+    assert ang(out[T - 1]) == pytest.approx(ang(x_new[T - 1]), abs=1e-12)
+    np.testing.assert_array_equal(out[: T - 1], x_new[: T - 1])
+
+
+def test_second_order_correction_cuts_the_newton_steps_of_an_obstacle_free_problem():
+    """The disc-free problem: with the correction (default) the solver needs fewer Newton steps than
+    without it and lands as close to the dense least-squares optimum."""
+    from lgpjax.nlp import SolverOptions
+
+    p = _free_problem()
+    want = least_squares_reference(p)
+    with_c = ref.solve_alone(p)
+    without = ref.solve_alone(p, replace(ref.FAST, correction_from_outer=10_000))
+    assert with_c.feasible and without.feasible
+    assert with_c.iterations < 0.8 * without.iterations, (with_c.iterations, without.iterations)
+    np.testing.assert_allclose(with_c.trajectory, want, atol=5e-4)
+    assert SolverOptions().correction_from_outer == ref.FAST.correction_from_outer

@@ -14,7 +14,9 @@ the expensive part), so a step costs one disc pass with derivatives: the candida
 several for all its problems while one of them still fails), the accepted one then with
 derivatives, and that geometry serves the next step. Line search: backtracking from ``a = 1`` by halves (at most ``line_search_steps``
 candidates) until the Armijo test ``m(x + a dx) <= m(x) + 1e-4 a grad.dx`` passes; a batch
-runs another halving only while some running problem still fails. The damping falls
+runs another halving only while some running problem still fails. From outer iteration
+``correction_from_outer`` on, a candidate's waypoint steps get a second-order correction back
+onto the circles' linearisation (:func:`second_order_correction`). The damping falls
 after a full step and rises after a short or rejected one.
 
 Hessian modes (:mod:`lgpjax.nlp.derivatives`): in ``"hybrid"`` the first outer iteration
@@ -184,13 +186,38 @@ class _Accepted(NamedTuple):
     merit: Array  # [N]
 
 
-def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, static: SolverStatic, active: Array):
-    """``x + alpha dx`` and its merit, from distances without derivatives (a rejected candidate needs none);
-    meaningless for the lanes not ``active`` (their chunks may be skipped, :func:`per_problem`)."""
+def second_order_correction(x_old: Array, geom_old: derivatives.Geometry, x: Array, p: ProblemBatch) -> Array:
+    """The trial point ``x = x_old + step`` moved along each waypoint circle's radius so that its residual
+    equals the linearised prediction: ``h(x') = h(x_old) + u_old . step`` with ``h(x) = ||x - c|| - r`` and
+    ``u_old = (x_old - c) / ||x_old - c||``, i.e. ``x' = x - (h(x) - h_lin) (x - c) / ||x - c||`` at every
+    real step holding an equality (elsewhere ``x' = x``).
+
+    A Newton step moves a point on a circle along its tangent, which leaves the circle by about
+    ``|step|^2 / 2r``; the penalty ``mu / 2 h^2`` of that second-order error (``mu`` up to 1e8) makes the
+    line search cut the step to centimetres, so a point slides along its circle a little per step.
+    The correction removes that error and keeps what the Newton model planned (the residual and
+    with it the multiplier update are those of the linearisation)."""
+    on = p.eq_mask & terms.step_mask(p) & (geom_old.eq_norm > 0)
+    u_old = jnp.stack([geom_old.eq_ux, geom_old.eq_uy], axis=-1)
+    h_lin = geom_old.eq_norm - p.eq_radius + jnp.sum(u_old * (x - x_old), axis=-1)
+    rel = x - p.eq_center
+    norm = terms.safe_norm(rel)
+    ok = on & (norm > 0)
+    unit = rel / jnp.where(ok, norm, 1.0)[:, None]
+    return jnp.where(ok[:, None], x - (norm - p.eq_radius - h_lin)[:, None] * unit, x)
+
+
+def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, static: SolverStatic,
+               prm: SolverParams, active: Array):
+    """``x + alpha dx`` (with the :func:`second_order_correction` from outer iteration
+    ``prm.correction_from_outer`` on) and its merit, from distances without derivatives (a rejected
+    candidate needs none); meaningless for the lanes not ``active`` (their chunks may be skipped,
+    :func:`per_problem`)."""
     low = jnp.float32 if static.distance_dtype == "float32" else None
 
     def one(s, p, d, a):
         x = s.x + a * d
+        x = jnp.where(s.outer >= prm.correction_from_outer, second_order_correction(s.x, s.geom, x, p), x)
         planes = derivatives.disc_planes(p)
         geom = derivatives.geometry(x, p, planes, derivatives=False, method=static.distance_method, dtype=low)
         return x, derivatives.merit_value(x, geom, multipliers(s), p, planes)
@@ -198,7 +225,8 @@ def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, st
     return per_problem(static, one, st, batch, dx, alpha, active=active)
 
 
-def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic) -> _Accepted:
+def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic,
+                prm: SolverParams) -> _Accepted:
     """Backtracking by halves from the full step (module docstring), for every running problem of the batch.
 
     One ``while_loop`` evaluates the candidates (the full step first, then halves for the
@@ -216,7 +244,7 @@ def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, s
 
     def body(c):
         alpha = jnp.where(c.found | (c.k == 0), c.alpha, 0.5 * c.alpha)
-        x, merit = _candidate(st, batch, dx, alpha, static, running & ~c.found)
+        x, merit = _candidate(st, batch, dx, alpha, static, prm, running & ~c.found)
         new = _Search(c.k + 1, alpha, test(merit, alpha), x, merit)
         keep = lambda old, nw: jnp.where(c.found.reshape(c.found.shape + (1,) * (old.ndim - 1)), old, nw)  # noqa: E731
         return jax.tree.map(keep, c, new)._replace(k=c.k + 1)
@@ -300,7 +328,7 @@ def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic
         dx = -solve_bands(D, L1, L2, grad, static, active=running)
     slope = jnp.sum(grad * dx, axis=(1, 2))
     with jax.named_scope("line_search"):
-        ls = line_search(st, batch, dx, slope, static)
+        ls = line_search(st, batch, dx, slope, static, prm)
     return jax.vmap(lambda s, sl, a, f, x, g, m: _accept(s, static, prm, sl, a, f, x, g, m))(
         st, slope, ls.alpha, ls.found, ls.x, ls.geom, ls.merit)
 
