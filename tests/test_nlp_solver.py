@@ -193,7 +193,8 @@ def test_threads_split_a_batch_and_change_no_result(monkeypatch):
         return real_solve(batch, options, **kw)
 
     monkeypatch.setattr(solver, "solve", recording)
-    out = solve_problems(problems, SolverOptions(homotopy=False, threads=2), bucket=ref.SMALL, batch_size=16)
+    # no batch_size: each part gets the width of its own lanes (8 here, narrower than the 16 problems)
+    out = solve_problems(problems, SolverOptions(homotopy=False, threads=2), bucket=ref.SMALL)
     assert sorted(live for _, live in seen) == [8, 8]
     assert len({ident for ident, _ in seen}) == 2 and threading.get_ident() not in {i for i, _ in seen}
     for a, p in zip(out, problems):

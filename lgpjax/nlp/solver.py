@@ -447,9 +447,14 @@ def solve_problems(
       bucket: padded sizes for the batch (default: :func:`lgpjax.nlp.batch.bucket_for`
         of the problems). Fixing it (and ``batch_size``) for a whole run compiles the
         solver once.
-      batch_size: padded batch width (default: :func:`lgpjax.nlp.sharding.batch_width` of the number
-        of problems and their starts); must hold the problems
-        times ``starts``; the homotopy starts beyond it run in further calls of the same width.
+      batch_size: padded width of every call (default: on CPUs :func:`lgpjax.nlp.sharding.sorted_width`
+        of the largest thread part, elsewhere :func:`lgpjax.nlp.sharding.batch_width` of the number of
+        problems and their starts); must hold the problems times ``starts``; the homotopy starts
+        beyond it run in further calls of the same width.
+
+    On CPUs a batch of 16 lanes or more (problems and their starts) is split into
+    ``options.threads`` parts of similar horizons (:func:`_thread_groups`), solved at once in host
+    threads (one XLA computation per core).
       mesh: optional device mesh to split the batch over (:mod:`lgpjax.nlp.sharding`).
 
     Returns:
@@ -473,7 +478,7 @@ def solve_problems(
         width = sorted_width(max(g.size for g in groups))
     else:
         width = batch_width(n, mesh)
-    if width < len(problems) * options.starts:
+    if batch_size is not None and width < len(problems) * options.starts:
         raise ConfigError(f"batch_size={batch_size} cannot hold {len(problems) * options.starts} problems "
                           f"({len(problems)} x {options.starts} starts)")
     host = build_batch(expanded, bucket)
