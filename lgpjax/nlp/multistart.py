@@ -127,7 +127,7 @@ def homotopy_paths(problem: NLPProblem) -> list[np.ndarray]:
     or after it); it enters the amplitudes as a static disc at its centre of closest approach."""
     base = np.asarray(initial_path(problem) if problem.init is None else problem.init, dtype=np.float64)
     static = [o for o in problem.obstacles if o.centers is None]
-    if len(static) == len(problem.obstacles) and not static:
+    if not problem.obstacles:
         return []
     centers = np.array([o.center for o in static], dtype=np.float64).reshape(-1, 2)
     reach = np.array([o.radius for o in static], dtype=np.float64) + problem.robot_radius + problem.margin

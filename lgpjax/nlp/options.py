@@ -98,17 +98,18 @@ class SolverOptions:
       starts: multi-start: every problem is solved from this many initialisations in the
         same batch (the given / default path and ``starts - 1`` detours,
         :mod:`lgpjax.nlp.multistart`) and the best feasible result is kept.
-      homotopy: a problem whose initial path passes a static disc gets two more starts in the
-        same batch, round those discs on the left and on the right
+      homotopy: a problem whose initial path threads a gap between static discs, or meets a moving
+        disc, gets two more starts in the same batch, round those discs on the left and on the right
         (:func:`lgpjax.nlp.multistart.homotopy_paths`); the best feasible result is kept.
         Host side only (it changes the batch, not the compiled solver).
       threads: :func:`lgpjax.nlp.solver.solve_problems` on CPUs (sorted solve, no mesh) splits a
-        batch of at least 16 lanes into up to this many parts (of 8 lanes at least) of similar horizons and
-        solves them at once in as many host threads, one XLA computation per core (one solve
-        runs on one core: its ops are too small for XLA's own threads). None: the cores this
-        process may run on (``os.sched_getaffinity``); 1: one part. Measured on 2 cores: 64 mixed
-        NLPs (84 lanes with their homotopy starts) in 1.5 s against 3.1 s in one part. Host side
-        only: a part is a batch like any other (results equal up to rounding, as for any width).
+        batch of at least 16 lanes into up to this many parts (of 8 lanes at least) of similar
+        horizons and solves them at once in as many host threads, one XLA computation per core
+        (one solve runs on one core: its ops are too small for XLA's own threads). None: the
+        cores this process may run on (``os.sched_getaffinity``); 1: one part. Measured on 2
+        cores: 64 mixed NLPs (84 lanes with their homotopy starts, before the moving-disc starts)
+        in 1.5 s against 3.1 s in one part. Host side only: a part is a batch like any other
+        (results equal up to rounding, as for any width).
 
     Attributes (traced: a change reuses the compiled solver):
       tol: feasibility tolerance on ``max_violation`` (m).

@@ -409,7 +409,7 @@ chunk of :data:`TICK_LANES`): a batch of fewer than twice as many stays whole.""
 def _threads(options: SolverOptions, mesh) -> int:
     """Host threads for :func:`solve_problems`: ``options.threads`` (None: the cores this process may
     use) on a CPU sorted solve without a mesh, else 1."""
-    if mesh is not None or jax.default_backend() != "cpu" or not _sorts(options, mesh):
+    if mesh is not None or jax.default_backend() != "cpu" or not _sorts(options, None):
         return 1
     if options.threads is not None:
         return options.threads
@@ -440,6 +440,10 @@ def solve_problems(
 ) -> list[NLPSolution]:
     """Solve NLPs in one padded batch with :func:`solve`; results in input order.
 
+    On CPUs a batch of 16 lanes or more (problems and their starts) is split into up to
+    ``options.threads`` parts of similar horizons (:func:`_thread_groups`), solved at once in host
+    threads (one XLA computation per core).
+
     Args:
       problems: the NLPs.
       options: solver configuration (``options.starts > 1`` or ``options.homotopy``: multi-start,
@@ -451,10 +455,6 @@ def solve_problems(
         of the largest thread part, elsewhere :func:`lgpjax.nlp.sharding.batch_width` of the number of
         problems and their starts); must hold the problems times ``starts``; the homotopy starts
         beyond it run in further calls of the same width.
-
-    On CPUs a batch of 16 lanes or more (problems and their starts) is split into
-    ``options.threads`` parts of similar horizons (:func:`_thread_groups`), solved at once in host
-    threads (one XLA computation per core).
       mesh: optional device mesh to split the batch over (:mod:`lgpjax.nlp.sharding`).
 
     Returns:
