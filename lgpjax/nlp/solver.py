@@ -27,6 +27,7 @@ for 1e-3 m feasibility and 1 % cost agreement with IPOPT. ``dtype="float32"`` is
 from __future__ import annotations
 
 import os
+import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -401,6 +402,11 @@ def _better(a: NLPSolution, b: NLPSolution) -> bool:
     return a.cost < b.cost if a.feasible else a.max_violation < b.max_violation
 
 
+_DISPATCH = threading.Lock()
+"""Held by a thread of :func:`solve_problems` while it dispatches its part: tracing is Python under the
+GIL, so two threads tracing the same new shape at once would take twice as long; the execution, after
+the asynchronous dispatch, runs outside the lock."""
+
 MIN_THREAD_LANES = TICK_LANES
 """A CPU batch is split over threads (:func:`_thread_groups`) into parts of at least this many lanes (one
 chunk of :data:`TICK_LANES`): a batch of fewer than twice as many stays whole."""
@@ -487,7 +493,9 @@ def solve_problems(
 
     def solve_call(index: np.ndarray) -> BatchSolution:
         batch = take(host, np.concatenate([index, np.zeros(width - index.size, int)]))
-        return jax.device_get(solve(batch, options, mesh=mesh, live=index.size))
+        with _DISPATCH:  # one thread traces and compiles a new shape, the others then find it cached
+            out = solve(batch, options, mesh=mesh, live=index.size)  # returns once dispatched (asynchronous)
+        return jax.device_get(out)
 
     if len(groups) > 1:
         with ThreadPoolExecutor(len(groups)) as pool:
