@@ -403,9 +403,10 @@ def _better(a: NLPSolution, b: NLPSolution) -> bool:
 
 
 _DISPATCH = threading.Lock()
-"""Held by a thread of :func:`solve_problems` while it dispatches its part: tracing is Python under the
-GIL, so two threads tracing the same new shape at once would take twice as long; the execution, after
-the asynchronous dispatch, runs outside the lock."""
+"""Held by a thread of :func:`solve_problems` while it dispatches its part, so that a new shape is traced
+(Python, under the GIL) by one thread and found cached by the others, instead of traced by each; the
+execution, after the asynchronous dispatch, runs outside the lock. (Its effect on a cold call was
+within this machine's run-to-run noise.)"""
 
 MIN_THREAD_LANES = TICK_LANES
 """A CPU batch is split over threads (:func:`_thread_groups`) into parts of at least this many lanes (one
