@@ -213,19 +213,20 @@ def _resolved(plan: Plan, tau: int, first: int, phases: list[Phase], solution: N
     return replace(plan, phases=new_phases, trajectory=trajectory, solution=solution, solution_start=t)
 
 
-def _park_only(task, mode, config, snap, forecast, out: Outcome, pid: str, timer, nearest: bool = False):
+def _park_only(task, mode, config, snap, forecast, out: Outcome, pid: str, timer, evade: bool = False):
     """The goal holds: with ``park``, plan a park phase alone up to the forecast's end; else stay.
 
-    It ends on the goal's ``agent-at`` location (``nearest``: the location nearest the robot)."""
+    It ends on the goal's ``agent-at`` location and is recorded as a ``park`` event; with ``evade``
+    (no feasible plan) it ends on the location nearest the robot and is recorded as ``evade``."""
     out.plan = None
     until = park_end(forecast, mode)
     if until is None or until < 1:
         return out
     with timer("nlp"):
-        phases = timed_phases((), config.durations, park_until=until, park_at=_park_location(task, snap.robot, nearest))
+        phases = timed_phases((), config.durations, park_until=until, park_at=_park_location(task, snap.robot, evade))
         problem = phases_problem(task, phases, snap.robot, snap.robot_prev, forecast, mode, config, f"{pid}|park")
     solution = (yield Solve((problem,), config.nlp.reopt_starts, RESOLVE))[0]
-    out.nlp_events.append({"kind": "park", "step": snap.step, "skeleton_length": 0, "T": int(problem.T),
+    out.nlp_events.append({"kind": "evade" if evade else "park", "step": snap.step, "skeleton_length": 0, "T": int(problem.T),
                            "nlps_solved": 1, "seconds": float(solution.time_s), "feasible": bool(solution.feasible),
                            "status": solution.status})
     if solution.feasible:
@@ -340,12 +341,9 @@ def _no_plan_or_evade(task, mode, config, snap, forecast, out: Outcome, pid: str
     """No feasible plan: with ``mode.evade`` (Dynamic LGP with ``park``) the robot keeps clear of the
     forecast human with a park phase alone until the next trigger searches again; else :func:`_no_plan`."""
     out = _no_plan(out, mode, reason)
-    if not (mode.evade and mode.replan):
+    if not mode.evade:  # ModeConfig allows evade only with replan and park
         return out
-    out = yield from _park_only(task, mode, config, snap, forecast, out, f"{pid}|evade", timer, nearest=True)
-    if out.nlp_events and out.nlp_events[-1]["kind"] == "park":
-        out.nlp_events[-1]["kind"] = "evade"
-    return out
+    return (yield from _park_only(task, mode, config, snap, forecast, out, f"{pid}|evade", timer, evade=True))
 
 
 def _no_plan(out: Outcome, mode: ModeConfig, reason: str) -> Outcome:
