@@ -221,8 +221,9 @@ SMALL = Bucket(128, 8, 1)
 """Bucket of the one-problem solves (batch width 1): T <= 128, 8 static discs, 1 moving-disc slot."""
 BIG = Bucket(160, 9, 2)
 """Bucket of the batched solves (batch width 8): more steps, static and moving slots than any test problem uses."""
-FAST = SolverOptions(chunk_iterations=None)
-"""Default solver settings, one jitted call (no compaction: fewer compiled shapes)."""
+FAST = SolverOptions(chunk_iterations=None, penalty_starts=())
+"""Default solver settings, one jitted call (no compaction: fewer compiled shapes), one penalty (the
+default second solve at another penalty, ``penalty_starts``, is tested on its own and against IPOPT)."""
 
 INSTANCE_KINDS = (
     (("static",), False), (("window",), True), (("moving",), False), (("static", "moving"), True),

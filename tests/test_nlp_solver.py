@@ -119,7 +119,7 @@ def test_reported_multipliers_satisfy_the_kkt_conditions():
         id="hug", x0=(0.0, -1.0), T=30, waypoints=(Waypoint(30, (0.0, 1.0), 0.2),),
         obstacles=(Obstacle((0.05, 0.0), 0.3), Obstacle((1.5, 0.0), 0.3, window=(5, 25))), weights=Weights(obstacle=10.0))
     for p in (hug, ref.skeleton_instances()[1]):
-        s = ref.solve_alone(p)
+        s = ref.solve_alone(p, replace(ref.FAST, penalty_starts=SolverOptions().penalty_starts))  # the defaults
         assert s.feasible
         grad_f, grad_l = _lagrangian_gradients(p, s)
         assert np.abs(grad_l).max() <= 2e-3 * np.abs(grad_f).max(), (p.id, np.abs(grad_l).max(), np.abs(grad_f).max())
@@ -135,7 +135,7 @@ def test_compaction_equals_no_compaction():
     """Default chunked solve (chunks of 32 Newton steps, finished problems dropped between chunks) of two
     problems, one needing more than a chunk, vs each solved in one uncompacted call."""
     problems = [ref.skeleton_instances()[0], ref.skeleton_instances()[7]]
-    compacted = solve_problems(problems, SolverOptions(chunk_iterations=32), bucket=ref.SMALL, batch_size=2)
+    compacted = solve_problems(problems, replace(ref.FAST, chunk_iterations=32), bucket=ref.SMALL, batch_size=2)
     plain = [ref.solve_alone(p) for p in problems]
     its = sorted(s.iterations for s in plain)
     assert its[0] <= 32 < its[1], its  # one stops in the first chunk, the other runs on compacted
@@ -155,7 +155,7 @@ def test_sorted_rounds_equal_one_call_and_padding_is_inert():
     for order in (range(7), range(6, -1, -1)):
         chosen = [problems[i] for i in order]
         count = solver.compiled_variants()
-        sorted_ = solve_problems(chosen, SolverOptions(sort_iterations=2, homotopy=False), bucket=ref.SMALL,
+        sorted_ = solve_problems(chosen, SolverOptions(sort_iterations=2, homotopy=False, penalty_starts=()), bucket=ref.SMALL,
                                  batch_size=16)
         for a, i in zip(sorted_, order):
             assert_same(a, plain[i], atol=1e-6, what=a.id)
@@ -194,7 +194,7 @@ def test_threads_split_a_batch_and_change_no_result(monkeypatch):
 
     monkeypatch.setattr(solver, "solve", recording)
     # no batch_size: each part gets the width of its own lanes (8 here, narrower than the 16 problems)
-    out = solve_problems(problems, SolverOptions(homotopy=False, threads=2), bucket=ref.SMALL)
+    out = solve_problems(problems, SolverOptions(homotopy=False, threads=2, penalty_starts=()), bucket=ref.SMALL)
     assert sorted(live for _, live in seen) == [8, 8]
     assert len({ident for ident, _ in seen}) == 2 and threading.get_ident() not in {i for i, _ in seen}
     for a, p in zip(out, problems):
@@ -283,6 +283,11 @@ BAD_OPTIONS = [
     (dict(mu_init_eq=-1.0), "mu_init_eq"),
     (dict(damping_init=-1e-4), "damping_init"),
     (dict(cost_rtol=0), "cost_rtol"),
+    (dict(penalty_starts=(0.0,)), "penalty_starts"),
+    (dict(penalty_starts=[1e3]), "penalty_starts"),
+    (dict(penalty_starts=(float("nan"),)), "penalty_starts"),
+    (dict(penalty_starts=(1e9,)), "penalty_starts"),
+    (dict(penalty_starts=(1e4,), mu_max=1e3, mu_init=1e2, mu_init_eq=1e2), "mu_max"),
 ]
 
 
@@ -338,6 +343,20 @@ def test_multistart_is_never_worse_and_keeps_the_best_start():
         assert best.cost == pytest.approx(min(s.cost for s in feasible), rel=1e-8)
         assert best.iterations == sum(s.iterations for s in starts)
         assert best.cost == pytest.approx(ref.cost(p, best.trajectory), rel=1e-10)
+
+
+def test_penalty_starts_keep_the_best_of_the_solves_at_each_penalty():
+    """``penalty_starts``: the best of the solves with ``mu_init`` and with each listed penalty, each
+    equal to that solve alone, their Newton steps summed."""
+    problems = [ref.skeleton_instances()[4], ref.skeleton_instances()[6], ref.skeleton_instances()[1]]
+    both = ref.solve_batch(problems, replace(ref.FAST, penalty_starts=(1e3,)))
+    soft = ref.solve_batch(problems, replace(ref.FAST, mu_init=1e3, penalty_starts=()))
+    stiff = ref.solve_batch(problems, replace(ref.FAST, penalty_starts=()))
+    for best, a, b in zip(both, soft, stiff):
+        feasible = [s for s in (a, b) if s.feasible]
+        assert best.feasible == bool(feasible)
+        assert best.cost == pytest.approx(min(s.cost for s in feasible), rel=1e-8)
+        assert best.iterations == a.iterations + b.iterations
 
 
 def test_detour_starts_keep_every_constrained_step_and_differ_elsewhere():

@@ -207,12 +207,14 @@ def test_homotopy_starts_pass_a_crossing_human_on_the_side_ipopt_takes():
     assert homotopy_paths(static_only) == []  # the moving disc alone makes the starts
     ipopt = solve_problems_ipopt([p] + [replace(p, init=x) for x in paths])
     best = min(s.cost for s in ipopt if s.feasible)
-    (one,) = solve_problems([p], SolverOptions(homotopy=False))
+    (one,) = solve_problems([p], SolverOptions(homotopy=False, penalty_starts=()))
+    (rounded,) = solve_problems([p], SolverOptions(penalty_starts=()))  # the homotopy starts alone
     (default,) = solve_problems([p], SolverOptions())
     assert one.feasible and one.cost > 2 * best, (one.cost, best)  # a real bad basin
-    assert default.feasible and default.max_violation <= DEFAULT_TOL
-    assert default.cost <= 1.03 * best, (default.cost, best)
-    assert default.cost == pytest.approx(ref.cost(p, default.trajectory), rel=1e-9)
+    for s in (rounded, default):
+        assert s.feasible and s.max_violation <= DEFAULT_TOL
+        assert s.cost <= 1.03 * best, (s.cost, best)
+        assert s.cost == pytest.approx(ref.cost(p, s.trajectory), rel=1e-9)
 
 
 def test_second_order_correction_puts_a_tangent_step_back_on_its_circle():
@@ -258,3 +260,19 @@ def test_second_order_correction_cuts_the_newton_steps_of_an_obstacle_free_probl
     assert with_c.iterations < 0.8 * without.iterations, (with_c.iterations, without.iterations)
     np.testing.assert_allclose(with_c.trajectory, want, atol=5e-4)
     assert SolverOptions().correction_from_outer == ref.FAST.correction_from_outer
+
+
+def test_penalty_starts_leave_a_bad_basin_that_one_penalty_settles_in():
+    """``lgpjax nlp example --seed 606`` instance 62 (static discs only, no homotopy start applies): with
+    the one penalty 3e4 the JAX path settles in a basin about 2.9x IPOPT's cost; the default second
+    solve at the soft penalty 1e3 reaches a basin at or below IPOPT's."""
+    from lgpjax.nlp import SolverOptions, solve_problems
+
+    p = instances.example_problems(63, 606)[62]
+    (ipopt,) = solve_problems_ipopt([p])
+    (one,) = solve_problems([p], SolverOptions(penalty_starts=()))
+    (default,) = solve_problems([p], SolverOptions())
+    assert ipopt.feasible and one.feasible and one.cost > 2 * ipopt.cost, (one.cost, ipopt.cost)
+    assert default.feasible and default.max_violation <= DEFAULT_TOL
+    assert default.cost <= 1.01 * ipopt.cost, (default.cost, ipopt.cost)
+    assert default.cost == pytest.approx(ref.cost(p, default.trajectory), rel=1e-9)

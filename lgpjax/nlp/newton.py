@@ -21,9 +21,11 @@ after a full step and rises after a short or rejected one.
 
 Hessian modes (:mod:`lgpjax.nlp.derivatives`): in ``"hybrid"`` the first outer iteration
 uses the projected blocks (the initial path may cross discs: strongly indefinite) and every
-later one starts with the exact blocks; a rejected exact step (an indefinite matrix: the
-Cholesky gives NaN) switches to the projected blocks for the rest of that outer iteration.
-(Never retrying after a rejection was measured to need about 1.5x more Newton steps.)
+later one starts with the exact blocks. An unusable exact step (an indefinite matrix: the Cholesky
+gives NaN; or no descent direction) is solved again with the projected blocks in the same Newton
+step (:func:`_projected_retry`), and an exact step that the line search rejects ends the exact
+blocks too; either way the projected blocks serve for the rest of that outer iteration. (Never
+going back to the exact blocks after a rejection was measured to need about 1.5x more Newton steps.)
 
 The outer update sets ``lam' += mu' h``, ``lam = max(0, lam + mu g)``, raises the penalty of
 every constraint whose violation is above ``violation_target * tol`` and did not fall by 4x,
@@ -327,10 +329,41 @@ def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic
     with jax.named_scope("linear_solve"):
         dx = -solve_bands(D, L1, L2, grad, static, active=running)
     slope = jnp.sum(grad * dx, axis=(1, 2))
+    if static.hessian == "hybrid":
+        st, dx, slope = _projected_retry(st, batch, static, running, grad, dx, slope)
     with jax.named_scope("line_search"):
         ls = line_search(st, batch, dx, slope, static, prm)
     return jax.vmap(lambda s, sl, a, f, x, g, m: _accept(s, static, prm, sl, a, f, x, g, m))(
         st, slope, ls.alpha, ls.found, ls.x, ls.geom, ls.merit)
+
+
+def _projected_retry(st: SolverState, batch: ProblemBatch, static: SolverStatic, running: Array, grad: Array,
+                     dx: Array, slope: Array):
+    """In ``"hybrid"`` mode, the lanes whose exact-block step is unusable (a non-finite step: the Cholesky
+    of an indefinite matrix; or no descent direction) are re-solved at once with the projected blocks,
+    and stay projected for the rest of their outer iteration. The gradient is the same in both modes;
+    only the bands are rebuilt, and only in a batch (chunk) holding such a lane. The extra solve counts
+    in ``iterations`` (work done) but not in the outer iteration's ``inner_iterations`` budget.
+
+    (Before, such a step went through the line search, every candidate failing, and used up a Newton
+    step of the budget. Measured on 64 ``lgpjax nlp example`` NLPs of each of the seeds 101, 404, 606,
+    707, 808: the Newton steps within 5 % either way, the same cost gaps to IPOPT, and one problem
+    of seed 808 that ended infeasible (IPOPT feasible) now feasible.)"""
+    bad = running & st.exact & ~(jnp.all(jnp.isfinite(dx), axis=(1, 2)) & (slope < 0))
+
+    def retry(args):
+        dx, slope = args
+        projected = st._replace(exact=st.exact & ~bad)
+        D, L1, L2, _ = per_problem(static, lambda s, p: damped_system(s, p, static), projected, batch, active=bad)
+        D = jnp.where(bad[:, None, None, None], D, jnp.eye(2, dtype=D.dtype))
+        L1, L2 = (jnp.where(bad[:, None, None, None], L, 0.0) for L in (L1, L2))
+        again = -solve_bands(D, L1, L2, jnp.where(bad[:, None, None], grad, 0.0), static, active=bad)
+        dx = jnp.where(bad[:, None, None], again, dx)
+        return dx, jnp.sum(grad * dx, axis=(1, 2))
+
+    dx, slope = jax.lax.cond(jnp.any(bad), retry, lambda a: a, (dx, slope))
+    # the unusable solve is counted in the work done (``iterations``), not in the outer iteration's budget
+    return st._replace(exact=st.exact & ~bad, iterations=st.iterations + bad.astype(st.iterations.dtype)), dx, slope
 
 
 def _accept(st: SolverState, static: SolverStatic, prm: SolverParams, slope: Array, alpha: Array, found: Array,

@@ -11,6 +11,7 @@ The solver splits it in two:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -102,6 +103,16 @@ class SolverOptions:
         disc, gets two more starts in the same batch, round those discs on the left and on the right
         (:func:`lgpjax.nlp.multistart.homotopy_paths`); the best feasible result is kept.
         Host side only (it changes the batch, not the compiled solver).
+      penalty_starts: initial inequality penalties of further solves: every problem (with all its
+        starts) is solved again from the same paths with ``mu_init`` replaced by each value, in the same
+        call (the same compiled solver: the penalty is traced), and the best feasible result is kept.
+        The first outer iterations, soft or stiff, decide which way round the discs a path settles;
+        no single penalty avoids every bad basin. Default: ``mu_init`` 3e4 and a second solve at 1e3.
+        Measured against IPOPT on 64 ``lgpjax nlp example`` NLPs of each of the seeds 909, 1010, 1111,
+        1212 (never used to choose it): worst cost gap +56.6 % with the former single penalty 1e4, +12.6 %
+        with the pair; on the seeds it was chosen on (101, 202, 303, 404, 606, 707, 808) +528 % and
+        +29 %. It doubles the Newton steps (1.75x the wall time on the 64 mixed benchmark NLPs, whose
+        summed cost fell 2.7 %). ``()``: one solve. Host side only.
       threads: :func:`lgpjax.nlp.solver.solve_problems` on CPUs (sorted solve, no mesh) splits a
         batch of at least 16 lanes into up to this many parts (of 8 lanes at least) of similar
         horizons and solves them at once in as many host threads, one XLA computation per core
@@ -155,10 +166,11 @@ class SolverOptions:
     sort_iterations: int = 4
     starts: int = 1
     homotopy: bool = True
+    penalty_starts: tuple[float, ...] = (1e3,)
     threads: int | None = None
     tol: float = DEFAULT_TOL
     violation_target: float = 0.1
-    mu_init: float = 1e4
+    mu_init: float = 3e4
     mu_init_eq: float | None = 1e5
     mu_increase: float = 10.0
     mu_max: float | None = None
@@ -183,6 +195,10 @@ class SolverOptions:
             not isinstance(self.threads, int) or isinstance(self.threads, bool) or self.threads < 1
         ):
             raise bad("threads", self.threads, "None or an integer >= 1")
+        if (not isinstance(self.penalty_starts, tuple)
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+                           for v in self.penalty_starts)):
+            raise bad("penalty_starts", self.penalty_starts, "a tuple of numbers > 0")
         if not isinstance(self.homotopy, bool):
             raise bad("homotopy", self.homotopy, "True or False")
         if self.chunk_iterations is not None and (
@@ -228,8 +244,10 @@ class SolverOptions:
         if mu_eq is not None and not mu_eq > 0:
             raise bad("mu_init_eq", self.mu_init_eq, "None or > 0")
         mu_max = number("mu_max", optional=True)
-        if mu_max is not None and not mu_max >= max(self.mu_init, mu_eq or 0.0):
-            raise bad("mu_max", self.mu_max, "None or >= mu_init and mu_init_eq")
+        if mu_max is not None and not mu_max >= max(self.mu_init, mu_eq or 0.0, *self.penalty_starts):
+            raise bad("mu_max", self.mu_max, "None or >= mu_init, mu_init_eq and every penalty_starts value")
+        if self.mu_max is None and any(v > self.penalty_cap for v in self.penalty_starts):
+            raise bad("penalty_starts", self.penalty_starts, f"values <= the penalty cap {self.penalty_cap:g}")
 
     @property
     def static(self) -> SolverStatic:

@@ -30,6 +30,7 @@ import os
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 from typing import NamedTuple
@@ -478,7 +479,9 @@ def solve_problems(
     expanded, owner = expand_starts(problems, options.starts, options.homotopy)
     bucket = bucket_for(expanded, options.step_multiple) if bucket is None else bucket
     n = len(expanded)
-    groups = _thread_groups([p.T for p in expanded], _threads(options, mesh))
+    variants = [options] + [replace(options, mu_init=float(mu)) for mu in options.penalty_starts]
+    groups = _thread_groups([p.T for p in expanded], _threads(options, mesh) if len(variants) == 1
+                            else max(1, -(-_threads(options, mesh) // len(variants))))
     if batch_size is not None:
         width = int(batch_size)
     elif _sorts(options, mesh):
@@ -492,27 +495,33 @@ def solve_problems(
     # a fixed width too narrow for a group (the homotopy starts): several calls of it
     calls = [g[lo:lo + width] for g in groups for lo in range(0, g.size, width)]
 
-    def solve_call(index: np.ndarray) -> BatchSolution:
+    def solve_call(job: tuple[SolverOptions, np.ndarray]) -> BatchSolution:
+        variant, index = job
         batch = take(host, np.concatenate([index, np.zeros(width - index.size, int)]))
         with _DISPATCH:  # one thread traces and compiles a new shape, the others then find it cached
-            out = solve(batch, options, mesh=mesh, live=index.size)  # returns once dispatched (asynchronous)
+            out = solve(batch, variant, mesh=mesh, live=index.size)  # returns once dispatched (asynchronous)
         return jax.device_get(out)
 
-    if len(groups) > 1:
-        with ThreadPoolExecutor(len(groups)) as pool:
-            parts = list(pool.map(solve_call, calls))
+    jobs = [(variant, index) for variant in variants for index in calls]
+    workers = len(groups) * len(variants)
+    if workers > 1 and _threads(options, mesh) > 1:
+        with ThreadPoolExecutor(min(workers, _threads(options, mesh))) as pool:
+            parts = list(pool.map(solve_call, jobs))
     else:
-        parts = [solve_call(index) for index in calls]
+        parts = [solve_call(job) for job in jobs]
     order = np.concatenate(calls)
-    out = jax.tree.map(lambda *a: np.concatenate([x[:i.size] for x, i in zip(a, calls)])[np.argsort(order)], *parts)
+    per_variant = len(calls)
+    outs = [jax.tree.map(lambda *a: np.concatenate([x[:i.size] for x, i in zip(a, calls)])[np.argsort(order)],
+                         *parts[k * per_variant:(k + 1) * per_variant]) for k in range(len(variants))]
     elapsed = (time.perf_counter() - start) / len(problems)
     results: list[NLPSolution | None] = [None] * len(problems)
     iterations = [0] * len(problems)
-    for j, i in enumerate(owner):
-        candidate = _solution(problems[i], out, j, elapsed, ())
-        iterations[i] += candidate.iterations
-        if results[i] is None or _better(candidate, results[i]):
-            results[i] = candidate
+    for out in outs:
+        for j, i in enumerate(owner):
+            candidate = _solution(problems[i], out, j, elapsed, ())
+            iterations[i] += candidate.iterations
+            if results[i] is None or _better(candidate, results[i]):
+                results[i] = candidate
     final = []
     for i, (problem, solution) in enumerate(zip(problems, results)):
         final.append(NLPSolution(**{**solution.__dict__, "iterations": iterations[i],
