@@ -57,9 +57,13 @@ class NLPSettings:
         so a costlier local optimum changes which plan runs only through the waiting
         variants' cost comparison, while the extra starts cost about 2x the NLP time
         (``bench/nlp.py unseen``). ``lgpjax nlp solve`` and ``solve_problems`` keep them on.
+      penalty_starts: the solver's second solve of every candidate at a soft initial penalty
+        (``SolverOptions.penalty_starts``), the better kept. Off by default in the planner for the
+        same reason as ``homotopy`` (it doubles the NLP work): the planner's solves use the one
+        default penalty. ``lgpjax nlp solve`` and ``solve_problems`` keep it on.
       backend: ``jax`` (the batched solver) or ``ipopt`` (CasADi / IPOPT, one NLP after the
         other, from the same initial path; the baseline of ``bench/eval.py``; ``starts`` and
-        ``homotopy`` are the JAX solver's and are ignored by it).
+        ``homotopy`` / ``penalty_starts`` are the JAX solver's and are ignored by it).
     """
 
     tol: float = 1e-3
@@ -71,6 +75,7 @@ class NLPSettings:
     reopt_starts: int = 1
     devices: int | None = None
     homotopy: bool = False
+    penalty_starts: bool = False
     backend: Literal["jax", "ipopt"] = "jax"
 
     def __post_init__(self) -> None:
@@ -87,8 +92,9 @@ class NLPSettings:
         if self.devices is not None and (not isinstance(self.devices, int) or isinstance(self.devices, bool)
                                          or self.devices < 1):
             raise ConfigError(f"nlp.devices must be an integer >= 1 or null, got {self.devices!r}")
-        if not isinstance(self.homotopy, bool):
-            raise ConfigError(f"nlp.homotopy must be true or false, got {self.homotopy!r}")
+        for name in ("homotopy", "penalty_starts"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"nlp.{name} must be true or false, got {getattr(self, name)!r}")
         if self.backend not in ("jax", "ipopt"):
             raise ConfigError(f"nlp.backend must be jax or ipopt, got {self.backend!r}")
 
@@ -120,7 +126,9 @@ def solver_options(settings: NLPSettings, starts: int = 1):
     """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations."""
     from lgpjax.nlp import SolverOptions
 
-    return SolverOptions(tol=settings.tol, dtype=settings.dtype, starts=starts, homotopy=settings.homotopy)
+    defaults = SolverOptions()
+    return SolverOptions(tol=settings.tol, dtype=settings.dtype, starts=starts, homotopy=settings.homotopy,
+                         penalty_starts=defaults.penalty_starts if settings.penalty_starts else ())
 
 
 def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=None, *,

@@ -450,12 +450,15 @@ def solve_problems(
 
     On CPUs a batch of 16 lanes or more (problems and their starts) is split into up to
     ``options.threads`` parts of similar horizons (:func:`_thread_groups`), solved at once in host
-    threads (one XLA computation per core).
+    threads (one XLA computation per core); with ``penalty_starts`` the threads are shared out over
+    the penalties first (two cores, two penalties: each penalty's lanes in one part).
 
     Args:
       problems: the NLPs.
-      options: solver configuration (``options.starts > 1`` or ``options.homotopy``: multi-start,
-        the best feasible of the starts is returned, its ``iterations`` summed over the starts).
+      options: solver configuration (``options.starts > 1`` or ``options.homotopy``: multi-start;
+        ``options.penalty_starts``: every lane solved again at each of those initial penalties, in
+        further calls of the same compiled solver; the best feasible of all is returned, its
+        ``iterations`` summed over them).
       bucket: padded sizes for the batch (default: :func:`lgpjax.nlp.batch.bucket_for`
         of the problems). Fixing it (and ``batch_size``) for a whole run compiles the
         solver once.

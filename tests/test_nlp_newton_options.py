@@ -1,5 +1,6 @@
-"""The hybrid Hessian's retry: a lane whose exact-block Newton step is unusable is re-solved with the
-projected blocks in the same step (checked against a dense solve of the projected system)."""
+"""The hybrid Hessian's retry (a lane whose exact-block Newton step is unusable is re-solved with the
+projected blocks in the same step, checked against a dense solve of the projected system) and the
+planner's penalty-start setting."""
 
 from __future__ import annotations
 
@@ -57,3 +58,16 @@ def test_an_unusable_exact_step_is_replaced_by_the_projected_step_at_once():
     assert list(np.asarray(new.exact)) == [False, True, False]  # projected for the rest of the outer iteration
     assert list(np.asarray(new.iterations - st.iterations)) == [1, 0, 1]  # the unusable solve counts in the work done
     assert list(np.asarray(new.inner - st.inner)) == [0, 0, 0]  # and leaves the outer iteration its budget
+
+
+def test_the_planner_solves_at_one_penalty_unless_told_otherwise():
+    import pytest
+
+    from lgpjax.errors import ConfigError
+    from lgpjax.lgp import NLPSettings
+    from lgpjax.lgp.nlp_calls import solver_options
+
+    assert solver_options(NLPSettings()).penalty_starts == ()
+    assert solver_options(NLPSettings(penalty_starts=True)).penalty_starts == SolverOptions().penalty_starts != ()
+    with pytest.raises(ConfigError, match="nlp.penalty_starts"):
+        NLPSettings(penalty_starts="yes")
