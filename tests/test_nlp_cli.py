@@ -225,3 +225,22 @@ def test_the_problems_file_keeps_the_walkers_path(tiny_file):
     np.testing.assert_array_equal(moving[0].centers, [o for o in walker.obstacles if o.centers is not None][0].centers)
     np.testing.assert_array_equal(read_walker.init, walker.init)
     assert replace(read_walker) == walker
+
+
+def test_no_penalty_starts_solves_each_start_once(tiny_file, tmp_path):
+    """``--no-penalty-starts``: one solve per start (its Newton steps those of the one-penalty solve in
+    Python); the default adds the solve at the soft penalty (more steps, a result at least as good)."""
+    from lgpjax.nlp import SolverOptions, solve_problems
+
+    problems = _tiny_problems()
+    one, both = tmp_path / "one.jsonl", tmp_path / "both.jsonl"
+    assert _solve([str(tiny_file), "--out", str(one), "--no-penalty-starts"]) == 0
+    assert _solve([str(tiny_file), "--out", str(both)]) == 0
+    single = _check_solutions(problems, one)
+    paired = _check_solutions(problems, both)
+    alone = solve_problems(problems, SolverOptions(penalty_starts=()))
+    for a, b, s in zip(single, paired, alone):
+        assert a["iterations"] == s.iterations
+        assert b["iterations"] > a["iterations"]
+        if a["feasible"]:
+            assert b["feasible"] and b["cost"] <= a["cost"] * (1 + 1e-9)

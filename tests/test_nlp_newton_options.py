@@ -13,21 +13,7 @@ from lgpjax.nlp import derivatives, newton
 from lgpjax.nlp.batch import build_batch, to_device
 from lgpjax.nlp.options import SolverOptions
 from lgpjax.nlp.solver import _params
-
-
-def _dense(D: np.ndarray, L1: np.ndarray, L2: np.ndarray) -> np.ndarray:
-    """The symmetric matrix of the per-step bands (block (i, i-1) = L1[i], (i, i-2) = L2[i])."""
-    S = D.shape[0]
-    H = np.zeros((2 * S, 2 * S))
-    for i in range(S):
-        H[2 * i:2 * i + 2, 2 * i:2 * i + 2] = D[i]
-        if i >= 1:
-            H[2 * i:2 * i + 2, 2 * i - 2:2 * i] = L1[i]
-            H[2 * i - 2:2 * i, 2 * i:2 * i + 2] = L1[i].T
-        if i >= 2:
-            H[2 * i:2 * i + 2, 2 * i - 4:2 * i - 2] = L2[i]
-            H[2 * i - 4:2 * i - 2, 2 * i:2 * i + 2] = L2[i].T
-    return H
+from test_nlp_banded import dense_from_bands
 
 
 def test_an_unusable_exact_step_is_replaced_by_the_projected_step_at_once():
@@ -50,7 +36,7 @@ def test_an_unusable_exact_step_is_replaced_by_the_projected_step_at_once():
         mask = np.asarray(jax.vmap(lambda p: derivatives.terms.step_mask(p))(batch))
     out = np.asarray(out)
     for k in (0, 2):
-        want = -np.linalg.solve(_dense(*(np.asarray(a[k]) for a in (D, L1, L2))), np.asarray(grad[k]).reshape(-1))
+        want = -np.linalg.solve(dense_from_bands(*(np.asarray(a[k]) for a in (D, L1, L2))), np.asarray(grad[k]).reshape(-1))
         np.testing.assert_allclose(out[k][mask[k]], want.reshape(-1, 2)[mask[k]], rtol=1e-7, atol=1e-9)
     np.testing.assert_array_equal(out[1], np.asarray(good[1]))  # a usable exact step is left alone
     assert np.all(np.isfinite(out)) and np.all(np.asarray(out_slope) < 0)

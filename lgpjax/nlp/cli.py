@@ -108,6 +108,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                             "the best feasible one (default 1)")
     solve.add_argument("--no-homotopy", action="store_true",
                        help="jax: no extra starts round the discs of a gap the straight path threads")
+    solve.add_argument("--no-penalty-starts", action="store_true",
+                       help="jax: one solve per start at the default initial penalty, without the second solve at a "
+                            "soft one (about half the time; more problems end in costlier local optima)")
     solve.add_argument("--chunk", type=_chunk, default=DEFAULT_CHUNK,
                        help=f"problems read, solved and written at a time (bounded memory; default {DEFAULT_CHUNK})")
     solve.add_argument("--no-compile-cache", action="store_true",
@@ -134,7 +137,8 @@ def _solve(args: argparse.Namespace) -> int:
         from lgpjax.nlp.solver import SolverOptions, solve_problems
 
         enable_compile_cache(disabled=args.no_compile_cache)
-        options = SolverOptions(tol=args.tol, starts=args.starts, homotopy=not args.no_homotopy)
+        options = SolverOptions(tol=args.tol, starts=args.starts, homotopy=not args.no_homotopy,
+                                **({"penalty_starts": ()} if args.no_penalty_starts else {}))
         solve_chunk = lambda chunk: solve_problems(chunk, options)  # noqa: E731
     elif args.backend == "ipopt":
         from lgpjax.nlp.ipopt import solve_problems_ipopt
