@@ -7,6 +7,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from lgpjax.lgp import instances
 from lgpjax.nlp import derivatives, newton
@@ -47,8 +48,6 @@ def test_an_unusable_exact_step_is_replaced_by_the_projected_step_at_once():
 
 
 def test_the_planner_solves_at_one_penalty_unless_told_otherwise():
-    import pytest
-
     from lgpjax.errors import ConfigError
     from lgpjax.lgp import NLPSettings
     from lgpjax.lgp.nlp_calls import solver_options

@@ -263,7 +263,7 @@ def test_second_order_correction_cuts_the_newton_steps_of_an_obstacle_free_probl
 
 
 def test_penalty_starts_leave_a_bad_basin_that_one_penalty_settles_in():
-    """``lgpjax nlp example --seed 606`` instance 62 (static discs only, no homotopy start applies): with
+    """``lgpjax nlp example --seed 606`` instance 62 (no homotopy start applies to it): with
     the one penalty 3e4 the JAX path settles in a basin about 2.9x IPOPT's cost; the default second
     solve at the soft penalty 1e3 reaches a basin at or below IPOPT's."""
     from lgpjax.nlp import SolverOptions, solve_problems

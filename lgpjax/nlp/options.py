@@ -104,8 +104,8 @@ class SolverOptions:
         (:func:`lgpjax.nlp.multistart.homotopy_paths`); the best feasible result is kept.
         Host side only (it changes the batch, not the compiled solver).
       penalty_starts: initial inequality penalties of further solves: every problem (with all its
-        starts) is solved again from the same paths with ``mu_init`` replaced by each value, in the same
-        call (the same compiled solver: the penalty is traced), and the best feasible result is kept.
+        starts) is solved again from the same paths with ``mu_init`` replaced by each value, in further
+        calls of the same compiled solver (the penalty is traced), and the best feasible result is kept.
         The first outer iterations, soft or stiff, decide which way round the discs a path settles;
         no single penalty avoids every bad basin. Default: ``mu_init`` 3e4 and a second solve at 1e3.
         Measured against IPOPT on 64 ``lgpjax nlp example`` NLPs of each of the seeds 909, 1010, 1111,

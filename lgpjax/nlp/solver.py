@@ -30,8 +30,8 @@ import os
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import replace
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from functools import partial
 from typing import NamedTuple
 
@@ -506,9 +506,8 @@ def solve_problems(
         return jax.device_get(out)
 
     jobs = [(variant, index) for variant in variants for index in calls]
-    workers = len(groups) * len(variants)
-    if workers > 1 and _threads(options, mesh) > 1:
-        with ThreadPoolExecutor(min(workers, _threads(options, mesh))) as pool:
+    if len(jobs) > 1 and _threads(options, mesh) > 1:
+        with ThreadPoolExecutor(min(len(jobs), _threads(options, mesh))) as pool:
             parts = list(pool.map(solve_call, jobs))
     else:
         parts = [solve_call(job) for job in jobs]
