@@ -126,9 +126,8 @@ def solver_options(settings: NLPSettings, starts: int = 1):
     """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations."""
     from lgpjax.nlp import SolverOptions
 
-    defaults = SolverOptions()
     return SolverOptions(tol=settings.tol, dtype=settings.dtype, starts=starts, homotopy=settings.homotopy,
-                         penalty_starts=defaults.penalty_starts if settings.penalty_starts else ())
+                         penalty_starts=SolverOptions.penalty_starts if settings.penalty_starts else ())
 
 
 def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=None, *,

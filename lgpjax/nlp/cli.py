@@ -138,7 +138,7 @@ def _solve(args: argparse.Namespace) -> int:
 
         enable_compile_cache(disabled=args.no_compile_cache)
         options = SolverOptions(tol=args.tol, starts=args.starts, homotopy=not args.no_homotopy,
-                                **({"penalty_starts": ()} if args.no_penalty_starts else {}))
+                                penalty_starts=() if args.no_penalty_starts else SolverOptions.penalty_starts)
         solve_chunk = lambda chunk: solve_problems(chunk, options)  # noqa: E731
     elif args.backend == "ipopt":
         from lgpjax.nlp.ipopt import solve_problems_ipopt

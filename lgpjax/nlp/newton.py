@@ -323,9 +323,7 @@ def newton_step_batch(st: SolverState, batch: ProblemBatch, static: SolverStatic
     with jax.named_scope("assembly"):
         D, L1, L2, grad = per_problem(static, lambda s, p: damped_system(s, p, static), st, batch, active=running)
         if lane_chunk(static) > 0:  # chunks may have been skipped: their lanes get the identity system (dx = 0)
-            D = jnp.where(running[:, None, None, None], D, jnp.eye(2, dtype=D.dtype))
-            L1, L2 = (jnp.where(running[:, None, None, None], L, 0.0) for L in (L1, L2))
-            grad = jnp.where(running[:, None, None], grad, 0.0)
+            D, L1, L2, grad = _identity_outside(running, D, L1, L2, grad)
     with jax.named_scope("linear_solve"):
         dx = -solve_bands(D, L1, L2, grad, static, active=running)
     slope = jnp.sum(grad * dx, axis=(1, 2))
@@ -350,20 +348,26 @@ def _projected_retry(st: SolverState, batch: ProblemBatch, static: SolverStatic,
     707, 808: the Newton steps within 5 % either way, the same cost gaps to IPOPT, and one problem
     of seed 808 that ended infeasible (IPOPT feasible) now feasible.)"""
     bad = running & st.exact & ~(jnp.all(jnp.isfinite(dx), axis=(1, 2)) & (slope < 0))
+    # the unusable solve is counted in the work done (``iterations``), not in the outer iteration's budget
+    st = st._replace(exact=st.exact & ~bad, iterations=st.iterations + bad.astype(st.iterations.dtype))
 
     def retry(args):
         dx, slope = args
-        projected = st._replace(exact=st.exact & ~bad)
-        D, L1, L2, _ = per_problem(static, lambda s, p: damped_system(s, p, static), projected, batch, active=bad)
-        D = jnp.where(bad[:, None, None, None], D, jnp.eye(2, dtype=D.dtype))
-        L1, L2 = (jnp.where(bad[:, None, None, None], L, 0.0) for L in (L1, L2))
-        again = -solve_bands(D, L1, L2, jnp.where(bad[:, None, None], grad, 0.0), static, active=bad)
+        D, L1, L2, _ = per_problem(static, lambda s, p: damped_system(s, p, static), st, batch, active=bad)
+        again = -solve_bands(*_identity_outside(bad, D, L1, L2, grad), static, active=bad)
         dx = jnp.where(bad[:, None, None], again, dx)
         return dx, jnp.sum(grad * dx, axis=(1, 2))
 
     dx, slope = jax.lax.cond(jnp.any(bad), retry, lambda a: a, (dx, slope))
-    # the unusable solve is counted in the work done (``iterations``), not in the outer iteration's budget
-    return st._replace(exact=st.exact & ~bad, iterations=st.iterations + bad.astype(st.iterations.dtype)), dx, slope
+    return st, dx, slope
+
+
+def _identity_outside(on: Array, D: Array, L1: Array, L2: Array, grad: Array):
+    """The banded system ``(D, L1, L2, grad)`` of the lanes ``on``; every other lane gets the identity
+    matrix and a zero gradient (its step is 0, whatever its bands held: skipped chunks leave zeros)."""
+    D = jnp.where(on[:, None, None, None], D, jnp.eye(2, dtype=D.dtype))
+    L1, L2 = (jnp.where(on[:, None, None, None], L, 0.0) for L in (L1, L2))
+    return D, L1, L2, jnp.where(on[:, None, None], grad, 0.0)
 
 
 def _accept(st: SolverState, static: SolverStatic, prm: SolverParams, slope: Array, alpha: Array, found: Array,

@@ -483,8 +483,8 @@ def solve_problems(
     bucket = bucket_for(expanded, options.step_multiple) if bucket is None else bucket
     n = len(expanded)
     variants = [options] + [replace(options, mu_init=float(mu)) for mu in options.penalty_starts]
-    groups = _thread_groups([p.T for p in expanded], _threads(options, mesh) if len(variants) == 1
-                            else max(1, -(-_threads(options, mesh) // len(variants))))
+    threads = _threads(options, mesh)
+    groups = _thread_groups([p.T for p in expanded], max(1, -(-threads // len(variants))))  # threads per variant
     if batch_size is not None:
         width = int(batch_size)
     elif _sorts(options, mesh):
@@ -498,29 +498,28 @@ def solve_problems(
     # a fixed width too narrow for a group (the homotopy starts): several calls of it
     calls = [g[lo:lo + width] for g in groups for lo in range(0, g.size, width)]
 
-    def solve_call(job: tuple[SolverOptions, np.ndarray]) -> BatchSolution:
-        variant, index = job
+    def solve_call(job: tuple[int, np.ndarray]) -> BatchSolution:
+        k, index = job
+        variant = variants[k]
         batch = take(host, np.concatenate([index, np.zeros(width - index.size, int)]))
         with _DISPATCH:  # one thread traces and compiles a new shape, the others then find it cached
             out = solve(batch, variant, mesh=mesh, live=index.size)  # returns once dispatched (asynchronous)
         return jax.device_get(out)
 
-    jobs = [(variant, index) for variant in variants for index in calls]
-    if len(jobs) > 1 and _threads(options, mesh) > 1:
-        with ThreadPoolExecutor(min(len(jobs), _threads(options, mesh))) as pool:
+    jobs = [(k, index) for k in range(len(variants)) for index in calls]
+    if len(jobs) > 1 and threads > 1:
+        with ThreadPoolExecutor(min(len(jobs), threads)) as pool:
             parts = list(pool.map(solve_call, jobs))
     else:
         parts = [solve_call(job) for job in jobs]
-    order = np.concatenate(calls)
-    per_variant = len(calls)
-    outs = [jax.tree.map(lambda *a: np.concatenate([x[:i.size] for x, i in zip(a, calls)])[np.argsort(order)],
-                         *parts[k * per_variant:(k + 1) * per_variant]) for k in range(len(variants))]
+    found = {(k, j): (out, q) for (k, index), out in zip(jobs, parts) for q, j in enumerate(index)}
     elapsed = (time.perf_counter() - start) / len(problems)
     results: list[NLPSolution | None] = [None] * len(problems)
     iterations = [0] * len(problems)
-    for out in outs:
+    for k in range(len(variants)):  # variant by variant, lane by lane: the order that breaks ties
         for j, i in enumerate(owner):
-            candidate = _solution(problems[i], out, j, elapsed, ())
+            out, q = found[k, j]
+            candidate = _solution(problems[i], out, q, elapsed, ())
             iterations[i] += candidate.iterations
             if results[i] is None or _better(candidate, results[i]):
                 results[i] = candidate
