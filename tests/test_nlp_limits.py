@@ -49,15 +49,20 @@ def _many_discs(n_static: int, n_moving: int, T: int = 40, seed: int = 0) -> NLP
 # -- many discs: folded in chunks, linear in the disc count ---------------------------------------
 
 
-def test_folded_disc_sums_match_the_numpy_reference_and_its_finite_differences():
+@pytest.mark.parametrize("unrolled", [False, True], ids=["folded", "unrolled"])
+def test_folded_disc_sums_match_the_numpy_reference_and_its_finite_differences(unrolled, monkeypatch):
+    """Both groups above the CPU's unroll limit: the ``lax.scan`` path with padding slots; and the same
+    discs every one unrolled (the GPU's choice, :data:`lgpjax.nlp.derivatives.DISC_UNROLL_GPU`)."""
     import jax
     import jax.numpy as jnp
 
     from lgpjax.nlp import derivatives
     from lgpjax.nlp.batch import build_batch, to_device
 
-    problem = _many_discs(37, 19)  # both groups above DISC_UNROLL: the lax.scan path, with padding slots
+    problem = _many_discs(37, 19)
     assert 37 > derivatives.DISC_UNROLL and 37 % derivatives.DISC_CHUNK
+    if unrolled:
+        monkeypatch.setattr(derivatives, "disc_unroll", lambda: 64)
     rng = np.random.default_rng(3)
     x = np.asarray(problem.x0) + np.cumsum(rng.normal(0, 0.15, (problem.T, 2)), axis=0)
     with jax.enable_x64(True):

@@ -1,5 +1,6 @@
 """The hybrid Hessian's retry (a lane whose exact-block Newton step is unusable is re-solved with the
-projected blocks in the same step, checked against a dense solve of the projected system) and the
+projected blocks in the same step, checked against a dense solve of the projected system), the two
+line searches (against a brute-force scan of the step lengths), the GPU's automatic choices, and the
 planner's penalty-start setting."""
 
 from __future__ import annotations
@@ -56,3 +57,62 @@ def test_the_planner_solves_at_one_penalty_unless_told_otherwise():
     assert solver_options(NLPSettings(penalty_starts=True)).penalty_starts == SolverOptions().penalty_starts != ()
     with pytest.raises(ConfigError, match="nlp.penalty_starts"):
         NLPSettings(penalty_starts="yes")
+
+
+def test_both_line_searches_take_the_first_passing_step_length_of_a_brute_force_scan():
+    """Lanes with Newton steps scaled by ``s`` to very different lengths (some pass at once, some need halvings, one
+    never passes): both searches take the first of ``1, 1/2, ..., 2^{1-K}`` whose merit passes the Armijo
+    test, computed here one length at a time from the merit function."""
+    problems = instances.mixed_batch_problems(6, 7, ("static", "window"))
+    scales = np.array([0.5, 1.0, 4.0, 16.0, 64.0, -1.0])  # the last: an ascent direction, never accepted
+    K = SolverOptions().line_search_steps
+    with jax.enable_x64(True):
+        results = {}
+        for kind in ("backtracking", "parallel"):
+            options = SolverOptions(line_search=kind)
+            static = options.static
+            batch = to_device(build_batch(problems), "float64")
+            prm = _params(options.params(), jnp.float64)
+            st = jax.vmap(lambda p: newton.init_state(p, prm, static))(batch)
+            D, L1, L2, grad = jax.vmap(lambda s, p: newton.damped_system(s, p, static))(st, batch)
+            dx = -jnp.asarray(scales)[:, None, None] * newton.solve_bands(D, L1, L2, grad, static)  # scaled Newton steps
+            slope = jnp.sum(grad * dx, axis=(1, 2))
+            results[kind] = jax.device_get(newton.line_search(st, batch, dx, slope, static, prm))
+        want_alpha, want_found = [], []
+        for k in range(len(problems)):
+            p = jax.tree.map(lambda a: a[k], batch)
+            s = jax.tree.map(lambda a: a[k], st)
+            passing = None
+            for j in range(K):
+                a = 0.5 ** j
+                x = s.x + a * dx[k]  # outer iteration 0: no second-order correction
+                m = derivatives.merit_value(x, derivatives.geometry(x, p), newton.multipliers(s), p,
+                                            derivatives.disc_planes(p))
+                if np.isfinite(float(m)) and float(m) <= float(s.merit) + newton.ARMIJO * a * float(slope[k]) and slope[k] < 0:
+                    passing = a
+                    break
+            want_found.append(passing is not None)
+            want_alpha.append(passing if passing is not None else 0.5 ** (K - 1))
+    assert want_found == [True] * 5 + [False] and len(set(want_alpha[:5])) >= 3  # the lanes need different halvings
+    for kind, ls in results.items():
+        assert list(ls.found) == want_found, kind
+        np.testing.assert_array_equal(ls.alpha, want_alpha, err_msg=kind)
+    for field in ("x", "merit"):
+        found = np.asarray(want_found)
+        np.testing.assert_allclose(np.asarray(getattr(results["parallel"], field))[found],
+                                   np.asarray(getattr(results["backtracking"], field))[found], rtol=1e-12, atol=1e-12)
+
+
+def test_automatic_choices_on_a_gpu(monkeypatch):
+    """``"auto"`` settings resolved for a GPU backend: the parallel line search, every disc unrolled, the
+    Pallas kernel on wide batches and the cyclic reduction on narrow ones; the CPU keeps its own."""
+    static = SolverOptions().static
+    assert newton.resolve_line_search(static) == "backtracking"
+    assert derivatives.disc_unroll() == derivatives.DISC_UNROLL
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert newton.resolve_line_search(static) == "parallel"
+    assert newton.resolve_line_search(SolverOptions(line_search="backtracking").static) == "backtracking"
+    assert derivatives.disc_unroll() == derivatives.DISC_UNROLL_GPU > derivatives.DISC_UNROLL
+    assert newton.resolve_linear_solver(static, newton.GPU_KERNEL_WIDTH) == "kernel"
+    assert newton.resolve_linear_solver(static, newton.GPU_KERNEL_WIDTH // 2) == "cyclic"
+    assert newton.resolve_linear_solver(SolverOptions(linear_solver="scan").static, 8) == "scan"

@@ -268,6 +268,7 @@ BAD_OPTIONS = [
     (dict(line_search_steps=True), "line_search_steps"),
     (dict(dtype="float16"), "dtype"),
     (dict(linear_solver="dense"), "linear_solver"),
+    (dict(line_search="golden"), "line_search"),
     (dict(hessian="bfgs"), "hessian"),
     (dict(block_size=3), "block_size"),
     (dict(block_size=1), "block_size"),

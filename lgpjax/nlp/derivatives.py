@@ -174,6 +174,17 @@ ran 32 Newton steps in 5.6 s against 6.1 s (``bench/results/nlp_disc_unroll_2026
 DISC_CHUNK = 2
 """Discs per ``lax.scan`` iteration (unrolled inside the body) for disc groups above :data:`DISC_UNROLL`."""
 
+DISC_UNROLL_GPU = 64
+""":data:`DISC_UNROLL` on GPUs, where each ``lax.scan`` iteration is a round of kernel launches and the
+compile time matters less: an H100 solved 4096 NLPs of T = 450 (bucket (512, 8, 2)) in float32 in
+0.557 s with every disc unrolled against 0.592 s with the CPU's folding (first call 41 s against 32 s)."""
+
+
+def disc_unroll() -> int:
+    """The largest disc group unrolled in the online passes on this backend (:data:`DISC_UNROLL`,
+    :data:`DISC_UNROLL_GPU`)."""
+    return DISC_UNROLL_GPU if jax.default_backend() == "gpu" else DISC_UNROLL
+
 
 def _exponent(px: Array, py: Array, cx: Array, cy: Array, reach: Array, present: Array, gamma: Array):
     """For one disc (centre ``cx, cy``: scalars or ``[S + 1]``) at points ``[..., S + 1]``: the offsets
@@ -191,7 +202,7 @@ def fold_discs(px: Array, py: Array, planes: DiscPlanes, gamma: Array, carry, st
     """``carry = step(carry, dx, dy, inv, z)`` folded over every disc of ``planes`` (static, then moving).
 
     The per-disc quantities are those of :func:`_exponent`. A group of at most
-    :data:`DISC_UNROLL` discs is unrolled (XLA fuses the whole pass); a larger one runs as a
+    :func:`disc_unroll` discs is unrolled (XLA fuses the whole pass); a larger one runs as a
     ``lax.scan`` over chunks of :data:`DISC_CHUNK` discs (padding slots are absent discs,
     ``z = -inf``, which ``step`` must treat as contributing nothing).
     """
@@ -204,7 +215,7 @@ def fold_discs(px: Array, py: Array, planes: DiscPlanes, gamma: Array, carry, st
         n = reach.shape[0]
         if n == 0:
             continue
-        if n <= DISC_UNROLL:
+        if n <= disc_unroll():
             for i in range(n):
                 present = mask[i] & (t_from[i] <= steps) & (steps <= t_to[i])
                 carry = step(carry, *_exponent(px, py, cx[i], cy[i], reach[i], present, gamma))

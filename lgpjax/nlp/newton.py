@@ -215,31 +215,103 @@ def _candidate(st: SolverState, batch: ProblemBatch, dx: Array, alpha: Array, st
     ``prm.correction_from_outer`` on) and its merit, from distances without derivatives (a rejected
     candidate needs none); meaningless for the lanes not ``active`` (their chunks may be skipped,
     :func:`per_problem`)."""
+    return per_problem(static, lambda s, p, d, a: _candidate_one(s, p, d, a, static, prm), st, batch, dx, alpha,
+                       active=active)
+
+
+def _candidate_one(s: SolverState, p: ProblemBatch, d: Array, a: Array, static: SolverStatic, prm: SolverParams):
+    """:func:`_candidate` of one problem and one step length ``a``."""
     low = jnp.float32 if static.distance_dtype == "float32" else None
+    x = s.x + a * d
+    x = jnp.where(s.outer >= prm.correction_from_outer, second_order_correction(s.x, s.geom, x, p), x)
+    planes = derivatives.disc_planes(p)
+    geom = derivatives.geometry(x, p, planes, derivatives=False, method=static.distance_method, dtype=low)
+    return x, derivatives.merit_value(x, geom, multipliers(s), p, planes)
 
-    def one(s, p, d, a):
-        x = s.x + a * d
-        x = jnp.where(s.outer >= prm.correction_from_outer, second_order_correction(s.x, s.geom, x, p), x)
-        planes = derivatives.disc_planes(p)
-        geom = derivatives.geometry(x, p, planes, derivatives=False, method=static.distance_method, dtype=low)
-        return x, derivatives.merit_value(x, geom, multipliers(s), p, planes)
 
-    return per_problem(static, one, st, batch, dx, alpha, active=active)
+def resolve_line_search(static: SolverStatic) -> str:
+    """The line search used: ``static.line_search``, or for ``"auto"`` ``"parallel"`` on GPUs and
+    ``"backtracking"`` elsewhere."""
+    if static.line_search != "auto":
+        return static.line_search
+    return "parallel" if jax.default_backend() == "gpu" else "backtracking"
+
+
+def _armijo(st: SolverState, slope: Array, merit: Array, alpha: Array) -> Array:
+    """The Armijo test ``m(x + a dx) <= m(x) + ARMIJO a grad.dx`` (a finite merit, a descent direction);
+    ``merit`` and ``alpha`` of shape ``[N]`` or ``[N, K]`` (K step lengths per problem)."""
+    expand = (lambda a: a[:, None]) if merit.ndim == 2 else (lambda a: a)  # noqa: E731
+    return jnp.isfinite(merit) & (merit <= expand(st.merit) + ARMIJO * alpha * expand(slope)) & expand(slope < 0)
 
 
 def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic,
                 prm: SolverParams) -> _Accepted:
-    """Backtracking by halves from the full step (module docstring), for every running problem of the batch.
+    """Backtracking by halves from the full step (module docstring), for every running problem of the batch:
+    the first of ``1, 1/2, ..., 2^{1 - line_search_steps}`` that passes the Armijo test.
 
-    One ``while_loop`` evaluates the candidates (the full step first, then halves for the
-    problems that still fail) with distance values only, so the candidate evaluation is
-    compiled once and a rejected candidate costs no derivatives; the geometry with
-    derivatives is computed once, at the accepted candidate, and its merit is taken from it.
+    ``"backtracking"``: one ``while_loop`` evaluates the candidates (the full step first, then
+    halves for the problems that still fail) with distance values only, so the candidate
+    evaluation is compiled once and a rejected candidate costs no derivatives. ``"parallel"``
+    (:func:`_parallel_candidates`): the same choice in at most two rounds. Either way the
+    geometry with derivatives is computed once, at the accepted candidate, and its merit is taken
+    from it.
     """
     running = ~st.done & ~st.inner_done
+    if resolve_line_search(static) == "parallel":
+        ls = _parallel_candidates(st, batch, dx, slope, static, prm, running)
+    else:
+        ls = _backtracking(st, batch, dx, slope, static, prm, running)
+
+    def accepted(s, p, x):
+        geom = geometry_of(x, p, static)
+        return geom, derivatives.merit_value(x, geom, multipliers(s), p, derivatives.disc_planes(p))
+
+    geom, merit = per_problem(static, accepted, st, batch, ls.x, active=running & ls.found)
+    return _Accepted(ls.alpha, ls.found, ls.x, geom, jnp.where(ls.found, merit, ls.merit))
+
+
+def _parallel_candidates(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic,
+                         prm: SolverParams, running: Array) -> _Search:
+    """The backtracking choice in at most two rounds: the full step for every problem, then, only when
+    a running problem rejects it (a ``lax.cond``), the other ``line_search_steps - 1`` step lengths
+    ``2^{-k}`` of every problem at once (``vmap`` over the step lengths); each problem takes the largest
+    passing length. The same result as :func:`_backtracking`, in two sequential rounds instead of up to
+    ``line_search_steps``: for a GPU, where a small batch costs the kernel launches and loop tests of
+    each round, not its arithmetic."""
+    ones = jnp.ones_like(st.merit)
+    x1, merit1 = _candidate(st, batch, dx, ones, static, prm, running)
+    found1 = _armijo(st, slope, merit1, ones)
+    first = _Search(jnp.ones((), jnp.int32), ones, found1, x1, merit1)
+    K = static.line_search_steps
+    if K == 1:
+        return first
+
+    def rest(first: _Search) -> _Search:
+        alphas = 0.5 ** jnp.arange(1, K, dtype=st.merit.dtype)  # [K - 1]
+
+        def one(s, p, d):
+            return jax.vmap(lambda a: _candidate_one(s, p, d, a, static, prm))(alphas)
+
+        xs, merits = per_problem(static, one, st, batch, dx, active=running & ~first.found)  # [N, K-1, S, 2], [N, K-1]
+        ok = _armijo(st, slope, merits, jnp.broadcast_to(alphas, merits.shape))
+        k = jnp.argmax(ok, axis=1)  # the first passing length (0 when none passes)
+        found = jnp.any(ok, axis=1)
+        k = jnp.where(found, k, K - 2)  # none: the last (shortest), as the backtracking search leaves it
+        lane = jnp.arange(k.shape[0])
+        use = first.found
+        pick = lambda a, b: jnp.where(use.reshape(use.shape + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
+        return _Search(jnp.asarray(K, jnp.int32), pick(first.alpha, alphas[k]), first.found | found,
+                       pick(first.x, xs[lane, k]), pick(first.merit, merits[lane, k]))
+
+    return jax.lax.cond(jnp.any(running & ~found1), rest, lambda f: f, first)
+
+
+def _backtracking(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic,
+                  prm: SolverParams, running: Array) -> _Search:
+    """The backtracking ``while_loop`` of :func:`line_search`."""
 
     def test(merit, alpha):
-        return jnp.isfinite(merit) & (merit <= st.merit + ARMIJO * alpha * slope) & (slope < 0)
+        return _armijo(st, slope, merit, alpha)
 
     def cond(c):
         return (c.k == 0) | ((c.k < static.line_search_steps) & jnp.any(running & ~c.found))
@@ -253,14 +325,7 @@ def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, s
 
     none = jnp.zeros_like(running)
     init = _Search(jnp.zeros((), jnp.int32), jnp.ones_like(st.merit), none, st.x, st.merit)
-    ls = jax.lax.while_loop(cond, body, init)
-
-    def accepted(s, p, x):
-        geom = geometry_of(x, p, static)
-        return geom, derivatives.merit_value(x, geom, multipliers(s), p, derivatives.disc_planes(p))
-
-    geom, merit = per_problem(static, accepted, st, batch, ls.x, active=running & ls.found)
-    return _Accepted(ls.alpha, ls.found, ls.x, geom, jnp.where(ls.found, merit, ls.merit))
+    return jax.lax.while_loop(cond, body, init)
 
 
 AUTO_STEPS_WIDTH = 32
@@ -273,13 +338,22 @@ STEPS_UNROLL = 4
 """Unroll factor of the per-step recursion under ``"auto"`` (64 problems: 3.2 ms against 6.3 ms unrolled once)."""
 
 
+GPU_KERNEL_WIDTH = 2048
+"""``linear_solver="auto"`` on GPUs: from this batch width up the Pallas kernel (one sequential walk over the
+steps per lane), below it the block cyclic reduction (log depth, more arithmetic). Measured on an H100,
+float32, 4096 NLPs of T = 450 (512 padded steps), per Newton step of the batch: at width 4096 the kernel
+5.3-5.7 ms against 7.2-8.0 ms; at width 512 1.7 ms against 1.1 ms, at 128 2.1 ms against 0.5 ms (a
+small batch waits on the kernel's 2 x 512 dependent steps)."""
+
+
 def resolve_linear_solver(static: SolverStatic, width: int) -> str:
     """The linear solver used for a batch of ``width``: ``static.linear_solver``, or for ``"auto"``
-    the Pallas kernel on GPUs and, on CPUs, ``"steps"`` for wide batches and ``"scan"`` for narrow ones."""
+    on GPUs the Pallas kernel for wide batches and ``"cyclic"`` for narrower ones (:data:`GPU_KERNEL_WIDTH`)
+    and, on CPUs, ``"steps"`` for wide batches and ``"scan"`` for narrow ones."""
     if static.linear_solver != "auto":
         return static.linear_solver
     if jax.default_backend() == "gpu":
-        return "kernel"
+        return "kernel" if width >= GPU_KERNEL_WIDTH else "cyclic"
     return "steps" if width >= AUTO_STEPS_WIDTH else "scan"
 
 

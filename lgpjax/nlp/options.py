@@ -19,6 +19,7 @@ from lgpjax.errors import ConfigError
 from lgpjax.nlp.problem import DEFAULT_TOL
 
 HESSIAN_MODES = ("hybrid", "exact", "newton", "gauss_newton")
+LINE_SEARCHES = ("auto", "backtracking", "parallel")
 LINEAR_SOLVERS = ("auto", "scan", "cyclic", "lapack", "kernel", "steps")
 
 
@@ -28,6 +29,7 @@ class SolverStatic(NamedTuple):
     outer_iterations: int
     inner_iterations: int
     line_search_steps: int
+    line_search: str
     dtype: str
     block_size: int
     linear_solver: str
@@ -63,6 +65,12 @@ class SolverOptions:
         Newton steps on 192 benchmark and example NLPs, but stopped an obstacle-free problem
         1 mm from its exact optimum, where 8 stops within 0.05 mm.)
       line_search_steps: number of candidate step lengths ``1, 1/2, ..., 2^{1-n}``.
+      line_search: how the first passing length is found (the same choice either way):
+        ``"backtracking"`` (one length after the other, while a problem of the batch, or on CPUs
+        of its chunk of lanes, still fails), ``"parallel"`` (the full step, then every other length
+        at once in one more round, only when a problem rejects the full step: two rounds of kernel
+        launches on a GPU instead of up to ``line_search_steps``) or ``"auto"`` (default: parallel on
+        GPUs, backtracking elsewhere).
       dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU).
       block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
         ``step_multiple``): 2 on CPU, 4..16 on GPU (fewer sequential steps).
@@ -153,6 +161,7 @@ class SolverOptions:
     outer_iterations: int = 32
     inner_iterations: int = 8
     line_search_steps: int = 6
+    line_search: str = "auto"
     dtype: str = "float64"
     block_size: int = 2
     linear_solver: str = "auto"
@@ -218,6 +227,8 @@ class SolverOptions:
             raise bad("distance_method", self.distance_method, "'online' or 'planes'")
         if self.linear_solver not in LINEAR_SOLVERS:
             raise bad("linear_solver", self.linear_solver, "one of " + ", ".join(map(repr, LINEAR_SOLVERS)))
+        if self.line_search not in LINE_SEARCHES:
+            raise bad("line_search", self.line_search, "one of " + ", ".join(map(repr, LINE_SEARCHES)))
         if self.hessian not in HESSIAN_MODES:
             raise bad("hessian", self.hessian, "one of " + ", ".join(map(repr, HESSIAN_MODES)))
         if self.block_size < 2 or self.step_multiple % self.block_size:
@@ -252,8 +263,8 @@ class SolverOptions:
     @property
     def static(self) -> SolverStatic:
         """The compile-time part."""
-        return SolverStatic(self.outer_iterations, self.inner_iterations, self.line_search_steps, self.dtype,
-                            self.block_size, self.linear_solver, self.hessian, self.scan_unroll,
+        return SolverStatic(self.outer_iterations, self.inner_iterations, self.line_search_steps, self.line_search,
+                            self.dtype, self.block_size, self.linear_solver, self.hessian, self.scan_unroll,
                             self.distance_method, self.distance_dtype or self.dtype, self.chunk_lanes)
 
     @property
