@@ -203,6 +203,40 @@ def test_threads_split_a_batch_and_change_no_result(monkeypatch):
         assert_same(replace(a, id=b.id), b, atol=1e-6, what=p.id)
 
 
+def test_horizon_classes_take_the_cut_with_the_fewest_padded_steps():
+    """Against every cut tried one by one: the two classes hold every lane once, the short ones within the
+    cut, and no cut (or none) gives fewer padded steps; small savings or few short lanes: one class."""
+    def padded(classes, horizons):
+        return sum(c.size * 64 * -(-max(horizons[j] for j in c) // 64) for c in classes)
+
+    rng = np.random.default_rng(4)
+    for horizons in ([70] * 10 + [450] * 10, list(rng.integers(40, 460, 37)), [200] * 30 + [450] * 3):
+        classes = solver.horizon_classes(horizons, 64)
+        assert sorted(np.concatenate(classes).tolist()) == list(range(len(horizons)))
+        T = np.asarray(horizons)
+        S = 64 * -(-T.max() // 64)
+        cuts = [[np.arange(T.size)]] + [[np.flatnonzero(T > s), np.flatnonzero(T <= s)]
+                                        for s in range(64, S, 64) if 8 <= np.sum(T <= s) < T.size]
+        best = min(padded(c, horizons) for c in cuts)
+        assert padded(classes, horizons) == best or (len(classes) == 1 and best > 0.8 * T.size * S)
+    assert len(solver.horizon_classes([70] * 10 + [450] * 10, 64)) == 2
+    assert len(solver.horizon_classes([70] * 7 + [450] * 10, 64)) == 1  # 7 short lanes: not worth a shape
+    assert len(solver.horizon_classes([400] * 10 + [450] * 10, 64)) == 1  # saves under a fifth
+
+
+def test_a_batch_split_by_horizon_changes_no_result():
+    """No ``bucket``: the short problems (T = 60) go to a bucket of 64 steps, the others (T 70-100) to one
+    of 128; every result equals the problem's solve alone in the one-problem bucket of 128 steps."""
+    short = [replace(small_gamma_problem(), id=f"soft{k}") for k in range(8)]
+    problems = short + list(ref.skeleton_instances())
+    assert [c.size for c in solver.horizon_classes([p.T for p in problems])] == [8, 8]
+    options = SolverOptions(homotopy=False, penalty_starts=())
+    alone = {p.id: ref.solve_alone(p, replace(ref.FAST, homotopy=False)) for p in [short[0], *ref.skeleton_instances()]}
+    for a, p in zip(solve_problems(problems, options), problems):
+        b = alone["soft0" if p.id.startswith("soft") else p.id]
+        assert_same(replace(a, id=b.id), b, atol=1e-6, what=p.id)
+
+
 def test_skipping_chunks_computes_active_chunks_only():
     """``skipping_chunks``: the active lanes' outputs equal the plain map's; chunks without an active lane
     are not computed (their outputs are zeros, where the function would give ones)."""
@@ -285,6 +319,7 @@ BAD_OPTIONS = [
     (dict(damping_init=-1e-4), "damping_init"),
     (dict(cost_rtol=0), "cost_rtol"),
     (dict(penalty_starts=(0.0,)), "penalty_starts"),
+    (dict(horizon_split=1), "horizon_split"),
     (dict(penalty_starts=[1e3]), "penalty_starts"),
     (dict(penalty_starts=(float("nan"),)), "penalty_starts"),
     (dict(penalty_starts=(1e9,)), "penalty_starts"),

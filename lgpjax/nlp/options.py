@@ -121,6 +121,10 @@ class SolverOptions:
         with the pair; on the seeds it was chosen on (101, 202, 303, 404, 606, 707, 808) +528 % and
         +29 %. It doubles the Newton steps (1.75x the wall time on the 64 mixed benchmark NLPs, whose
         summed cost fell 2.7 %). ``()``: one solve. Host side only.
+      horizon_split: :func:`lgpjax.nlp.solver.solve_problems` without a ``bucket`` pads the lanes
+        (problems and their starts) in up to two buckets of horizon, the short ones to a shorter
+        padded horizon, when that saves at least a fifth of the padded steps
+        (:func:`lgpjax.nlp.solver.horizon_classes`; one more compiled shape). Host side only.
       threads: :func:`lgpjax.nlp.solver.solve_problems` on CPUs (sorted solve, no mesh) splits a
         batch of at least 16 lanes into up to this many parts (of 8 lanes at least) of similar
         horizons and solves them at once in as many host threads, one XLA computation per core
@@ -176,6 +180,7 @@ class SolverOptions:
     starts: int = 1
     homotopy: bool = True
     penalty_starts: tuple[float, ...] = (1e3,)
+    horizon_split: bool = True
     threads: int | None = None
     tol: float = DEFAULT_TOL
     violation_target: float = 0.1
@@ -208,8 +213,9 @@ class SolverOptions:
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
                            for v in self.penalty_starts)):
             raise bad("penalty_starts", self.penalty_starts, "a tuple of numbers > 0")
-        if not isinstance(self.homotopy, bool):
-            raise bad("homotopy", self.homotopy, "True or False")
+        for name in ("homotopy", "horizon_split"):
+            if not isinstance(getattr(self, name), bool):
+                raise bad(name, getattr(self, name), "True or False")
         if self.chunk_iterations is not None and (
             not isinstance(self.chunk_iterations, int) or isinstance(self.chunk_iterations, bool)
             or self.chunk_iterations < 1

@@ -438,6 +438,35 @@ def _thread_groups(horizons: Sequence[int], threads: int) -> list[np.ndarray]:
     return [np.sort(ranked[owner == g]) for g in range(k)]
 
 
+MIN_SPLIT_SAVING = 0.2
+""":func:`horizon_classes` splits the lanes in two only when that saves at least this fraction of the padded
+steps (a second shape is one more compile: about 7 s on this project's 2-core CPU)."""
+
+
+def horizon_classes(horizons: Sequence[int], step_multiple: int = 64) -> list[np.ndarray]:
+    """The lanes ``0..n-1`` (of horizons ``T_j``) in at most two classes of padded horizon: the long lanes
+    padded to ``S = step_multiple * ceil(max T / step_multiple)`` and the short ones (``T_j <= s``) to the
+    cut ``s`` (a multiple of ``step_multiple``) that minimises the padded steps
+    ``n_short s + n_long S``; one class when the best cut saves less than :data:`MIN_SPLIT_SAVING` of
+    ``n S`` or leaves fewer than :data:`MIN_THREAD_LANES` short lanes. Each class is a batch of its own
+    bucket (its own disc counts too): every Newton step costs in proportion to the padded steps, and
+    a short problem padded to the longest horizon pays for steps it does not have.
+    The long class comes first; each lists its lanes in increasing order."""
+    T = np.asarray(horizons, dtype=np.int64)
+    n = T.size
+    S = step_multiple * -(-int(T.max(initial=1)) // step_multiple)
+    best, cut = n * S, None
+    for s in range(step_multiple, S, step_multiple):
+        short = int(np.sum(T <= s))
+        work = short * s + (n - short) * S
+        if short >= MIN_THREAD_LANES and short < n and work < best:
+            best, cut = work, s
+    if cut is None or best > (1.0 - MIN_SPLIT_SAVING) * n * S:
+        return [np.arange(n)]
+    return [np.flatnonzero(T > cut), np.flatnonzero(T <= cut)]
+
+
+
 def solve_problems(
     problems: Sequence[NLPProblem],
     options: SolverOptions = SolverOptions(),
@@ -446,12 +475,14 @@ def solve_problems(
     batch_size: int | None = None,
     mesh=None,
 ) -> list[NLPSolution]:
-    """Solve NLPs in one padded batch with :func:`solve`; results in input order.
+    """Solve NLPs in padded batches with :func:`solve`; results in input order.
 
-    On CPUs a batch of 16 lanes or more (problems and their starts) is split into up to
-    ``options.threads`` parts of similar horizons (:func:`_thread_groups`), solved at once in host
-    threads (one XLA computation per core); with ``penalty_starts`` the threads are shared out over
-    the penalties first (two cores, two penalties: each penalty's lanes in one part).
+    Without a ``bucket`` the lanes (problems and their starts) are padded in up to two buckets of
+    horizon (``options.horizon_split``, :func:`horizon_classes`). On CPUs the lanes of a bucket, 16
+    or more, are split into up to ``options.threads`` parts of similar horizons
+    (:func:`_thread_groups`), and the parts are solved at once in host threads (one XLA computation
+    per core), the longest first; with ``penalty_starts`` the threads are shared out over the
+    penalties first (two cores, two penalties: each penalty's lanes of a bucket in one part).
 
     Args:
       problems: the NLPs.
@@ -460,8 +491,8 @@ def solve_problems(
         further calls of the same compiled solver; the best feasible of all is returned, its
         ``iterations`` summed over them).
       bucket: padded sizes for the batch (default: :func:`lgpjax.nlp.batch.bucket_for`
-        of the problems). Fixing it (and ``batch_size``) for a whole run compiles the
-        solver once.
+        of the lanes of each horizon class). Fixing it (and ``batch_size``) for a whole run compiles
+        the solver once.
       batch_size: padded width of every call (default: on CPUs :func:`lgpjax.nlp.sharding.sorted_width`
         of the largest thread part, elsewhere :func:`lgpjax.nlp.sharding.batch_width` of the number of
         problems and their starts); must hold the problems times ``starts``; the homotopy starts
@@ -480,39 +511,48 @@ def solve_problems(
     for p in problems:
         validate_problem(p)  # before the starts are derived from them
     expanded, owner = expand_starts(problems, options.starts, options.homotopy)
-    bucket = bucket_for(expanded, options.step_multiple) if bucket is None else bucket
     n = len(expanded)
+    horizons = [p.T for p in expanded]
+    if bucket is not None:
+        classes, buckets = [np.arange(n)], [bucket]
+    else:
+        classes = horizon_classes(horizons, options.step_multiple) if options.horizon_split else [np.arange(n)]
+        buckets = [bucket_for([expanded[j] for j in c], options.step_multiple) for c in classes]
     variants = [options] + [replace(options, mu_init=float(mu)) for mu in options.penalty_starts]
     threads = _threads(options, mesh)
-    groups = _thread_groups([p.T for p in expanded], max(1, -(-threads // len(variants))))  # threads per variant
+    per_variant = max(1, -(-threads // len(variants)))  # threads per variant
+    # per class: its lanes' thread groups, as rows of the class's batch
+    groups = [_thread_groups([horizons[j] for j in c], per_variant) for c in classes]
     if batch_size is not None:
-        width = int(batch_size)
+        widths = [int(batch_size)] * len(classes)
     elif _sorts(options, mesh):
-        width = sorted_width(max(g.size for g in groups))
+        widths = [sorted_width(max(g.size for g in gs)) for gs in groups]
     else:
-        width = batch_width(n, mesh)
-    if batch_size is not None and width < len(problems) * options.starts:
+        widths = [batch_width(c.size, mesh) for c in classes]
+    if batch_size is not None and batch_size < len(problems) * options.starts:
         raise ConfigError(f"batch_size={batch_size} cannot hold {len(problems) * options.starts} problems "
                           f"({len(problems)} x {options.starts} starts)")
-    host = build_batch(expanded, bucket)
-    # a fixed width too narrow for a group (the homotopy starts): several calls of it
-    calls = [g[lo:lo + width] for g in groups for lo in range(0, g.size, width)]
+    hosts = [build_batch([expanded[j] for j in c], b) for c, b in zip(classes, buckets)]
 
-    def solve_call(job: tuple[int, np.ndarray]) -> BatchSolution:
-        k, index = job
-        variant = variants[k]
-        batch = take(host, np.concatenate([index, np.zeros(width - index.size, int)]))
+    def solve_call(job: tuple[int, int, np.ndarray]) -> BatchSolution:
+        k, ci, rows = job
+        width = widths[ci]
+        batch = take(hosts[ci], np.concatenate([rows, np.zeros(width - rows.size, int)]))
         with _DISPATCH:  # one thread traces and compiles a new shape, the others then find it cached
-            out = solve(batch, variant, mesh=mesh, live=index.size)  # returns once dispatched (asynchronous)
+            out = solve(batch, variants[k], mesh=mesh, live=rows.size)  # returns once dispatched (asynchronous)
         return jax.device_get(out)
 
-    jobs = [(k, index) for k in range(len(variants)) for index in calls]
+    # a fixed width too narrow for a group (the homotopy starts): several calls of it
+    jobs = [(k, ci, g[lo:lo + widths[ci]]) for k in range(len(variants)) for ci, gs in enumerate(groups)
+            for g in gs for lo in range(0, g.size, widths[ci])]
+    # the most work first (padded steps x lanes), so that the threads finish together
+    jobs.sort(key=lambda job: -buckets[job[1]].steps * job[2].size)
     if len(jobs) > 1 and threads > 1:
         with ThreadPoolExecutor(min(len(jobs), threads)) as pool:
             parts = list(pool.map(solve_call, jobs))
     else:
         parts = [solve_call(job) for job in jobs]
-    found = {(k, j): (out, q) for (k, index), out in zip(jobs, parts) for q, j in enumerate(index)}
+    found = {(k, int(classes[ci][r])): (out, q) for (k, ci, rows), out in zip(jobs, parts) for q, r in enumerate(rows)}
     elapsed = (time.perf_counter() - start) / len(problems)
     results: list[NLPSolution | None] = [None] * len(problems)
     iterations = [0] * len(problems)
