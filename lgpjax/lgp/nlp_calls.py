@@ -6,8 +6,9 @@ from :func:`run_bucket`) and the sharding of the batch axis over devices
 (``NLPSettings.devices``) live here and nowhere else.
 
 Shapes: the solver pads every problem of a call to one bucket (horizon, waypoint and
-disc counts) and the batch to a power of two (a multiple of 8 above 8 problems, the solver's
-:func:`lgpjax.nlp.sharding.batch_width`); each distinct padded shape compiles once.
+disc counts) and, on a CPU, the batch to one width (:data:`CPU_CALL_WIDTH`, larger batches in
+several calls); elsewhere to the solver's :func:`lgpjax.nlp.sharding.batch_width`; each
+distinct padded shape compiles once.
 With ``fixed_bucket`` the run's bucket is passed, so a whole run compiles one shape per
 batch size (a power of two, times the device count when sharded).
 
@@ -37,8 +38,9 @@ class NLPSettings:
     Attributes:
       tol: feasibility tolerance on the largest constraint violation (m).
       dtype: ``float64`` (CPU) or ``float32`` (GPU).
-      batch_size: passed to the solver as ``batch_size=`` when it takes one (problems per
-        padded batch); None: the solver's default.
+      batch_size: the width of every solver and ranking call (lanes per padded batch; more run
+        in further calls); None: on a CPU without ``devices`` :data:`CPU_CALL_WIDTH`, else the
+        solver's default per call.
       fixed_bucket: pad every call of a run to the run's bucket (one compile per batch size
         for the run) when the solver takes ``bucket=``; False: each call pads to its own.
       search_starts: initialisations of a candidate's first solve in a search.
@@ -115,6 +117,34 @@ def device_mesh(settings: NLPSettings):
     return None if settings.devices is None else _mesh(settings.devices)
 
 
+CPU_CALL_WIDTH = 32
+"""On a CPU without a mesh and without ``NLPSettings.batch_size``, every solver and ranking call of the
+planner has this width: a batch of more lanes (problems times starts) runs as several calls of it, one
+after the other (each split over the host threads by the solver). One width per run keeps the compiled
+variants of an Experiment A run to one solver and one ranking shape per bucket: before, the lockstep
+calls took widths 8, 32 and 128 for the solver and 512 for the ranking (6 variants over the run's two
+buckets). In the CPU sorted solve padding lanes start finished and cost little."""
+
+
+def call_width(settings: NLPSettings) -> int | None:
+    """The fixed width of the planner's solver and ranking calls: ``settings.batch_size``, or on a CPU
+    without a mesh :data:`CPU_CALL_WIDTH`; None: the solver's own choice per call."""
+    import jax
+
+    if settings.batch_size is not None:
+        return settings.batch_size
+    if settings.devices is None and jax.default_backend() == "cpu":
+        return CPU_CALL_WIDTH
+    return None
+
+
+def _in_calls(items: list, per_call: int | None) -> list[list]:
+    """``items`` in consecutive runs of at most ``per_call`` (all at once for None)."""
+    if per_call is None or len(items) <= per_call:
+        return [items]
+    return [items[lo:lo + per_call] for lo in range(0, len(items), per_call)]
+
+
 def run_bucket(problems: Sequence[NLPProblem]):
     """The padded shape holding every problem of ``problems`` (:func:`lgpjax.nlp.bucket_for`)."""
     from lgpjax.nlp import bucket_for
@@ -145,9 +175,14 @@ def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=No
         from lgpjax.nlp.ipopt import solve_problems_ipopt
 
         return solve_problems_ipopt(problems, tol=settings.tol)
-    return solve_problems(problems, solver_options(settings, starts),
-                          bucket=bucket if settings.fixed_bucket else None,
-                          batch_size=settings.batch_size, mesh=device_mesh(settings))
+    width = call_width(settings)
+    per_call = None if width is None else max(1, width // starts)
+    options, mesh = solver_options(settings, starts), device_mesh(settings)
+    if width is not None and starts > width:
+        raise ConfigError(f"nlp.batch_size={width} cannot hold the {starts} starts of one problem")
+    return [s for chunk in _in_calls(problems, per_call)
+            for s in solve_problems(chunk, options, bucket=bucket if settings.fixed_bucket else None,
+                                    batch_size=width, mesh=mesh)]
 
 
 def rank_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=None) -> np.ndarray:
@@ -157,5 +192,6 @@ def rank_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=Non
     problems = list(problems)
     if not problems:
         return np.zeros((0,), np.float64)
-    return ranking_costs(problems, settings.dtype, bucket=bucket if settings.fixed_bucket else None,
-                         batch_size=settings.batch_size, mesh=device_mesh(settings))
+    width, mesh = call_width(settings), device_mesh(settings)
+    return np.concatenate([ranking_costs(chunk, settings.dtype, bucket=bucket if settings.fixed_bucket else None,
+                                         batch_size=width, mesh=mesh) for chunk in _in_calls(problems, width)])

@@ -1,0 +1,48 @@
+"""The planner's solver and ranking calls on a CPU: one width for a whole run (larger batches in several
+calls of it), the same results as each problem solved alone and as the numpy reference cost."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import nlp_reference as ref
+from lgpjax.errors import ConfigError
+from lgpjax.lgp import nlp_calls
+from lgpjax.lgp.nlp_calls import CPU_CALL_WIDTH, NLPSettings, rank_batch, solve_batch
+from lgpjax.nlp import init_path, ranking, solver
+
+
+def _problems(n: int):
+    base = ref.skeleton_instances()
+    return [replace(base[k % len(base)], id=f"{base[k % len(base)].id}-{k}") for k in range(n)]
+
+
+def test_a_large_planner_batch_runs_in_calls_of_one_width(monkeypatch):
+    problems = _problems(CPU_CALL_WIDTH + 9)
+    widths, ranked = [], []
+    real_solve, real_rank = solver.solve, ranking.ranking_cost
+    monkeypatch.setattr(solver, "solve", lambda batch, options, **kw: widths.append(batch.init.shape[0])
+                        or real_solve(batch, options, **kw))
+    monkeypatch.setattr(ranking, "ranking_cost", lambda batch: ranked.append(batch.init.shape[0]) or real_rank(batch))
+    settings = NLPSettings()
+    assert nlp_calls.call_width(settings) == CPU_CALL_WIDTH
+    out = solve_batch(problems, settings, ref.SMALL)
+    assert set(widths) == {CPU_CALL_WIDTH} and len(widths) >= 2
+    alone = {p.id: ref.solve_alone(p, replace(ref.FAST, homotopy=False)) for p in ref.skeleton_instances()}
+    for a, p in zip(out, problems):
+        b = alone[p.id.rsplit("-", 1)[0]]
+        assert a.id == p.id and a.feasible == b.feasible
+        np.testing.assert_allclose(a.trajectory, b.trajectory, atol=1e-6)
+    costs = rank_batch(problems, settings, ref.SMALL)
+    assert ranked == [CPU_CALL_WIDTH, CPU_CALL_WIDTH]
+    want = [ref.cost(p, init_path.initial_path(p) if p.init is None else np.asarray(p.init))
+            for p in problems]
+    np.testing.assert_allclose(costs, want, rtol=1e-9)
+
+
+def test_more_starts_than_the_call_width_is_a_config_error():
+    with pytest.raises(ConfigError, match="nlp.batch_size=2 cannot hold the 4 starts"):
+        solve_batch(_problems(1), NLPSettings(batch_size=2), ref.SMALL, starts=4)
