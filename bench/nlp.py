@@ -24,7 +24,8 @@ and saves ``bench/results/nlp_<subcommand>_<date>.json`` with the exact command 
   first fills the persistent compilation cache); the wall time of the second process
   against IPOPT's summed solve time.
 * ``compile``: cold compile time of one bucket in a fresh process with the cache off,
-  and the number of compiled variants a solve of ``--n`` problems needs.
+  and the number of compiled variants a solve of ``--n`` problems needs; then, in another fresh
+  process, the default ``solve_problems`` call of the ``--n`` problems cold (its own buckets).
 * ``warm``: Newton steps of a cold solve against a re-solve from the elapsed time
   (``--shift`` steps later, warm-started from the shifted solution).
 * ``ipopt-sample``: IPOPT verdicts on the first ``--n`` problems of the ``gpu`` instance
@@ -264,16 +265,37 @@ print(json.dumps({"single_bucket_first_call_s": single, "batch_first_call_s": ba
 """
 
 
+_DEFAULT_CALL_SNIPPET = r"""
+import json, sys, time
+from lgpjax.lgp.instances import mixed_batch_problems
+from lgpjax.nlp import solve_problems
+from lgpjax.nlp.solver import compiled_variants
+problems = mixed_batch_problems(int(sys.argv[1]), 0, ("static", "window", "moving"))
+t = time.perf_counter(); solve_problems(problems); first = time.perf_counter() - t
+t = time.perf_counter(); solve_problems(problems); second = time.perf_counter() - t
+print(json.dumps({"default_first_call_s": first, "default_second_call_s": second,
+                  "default_compiled_variants": compiled_variants()}))
+"""
+
+
 def run_compile(args) -> dict:
     hw = hardware()
     _print_hardware(hw)
     env = {**os.environ, "LGPJAX_COMPILE_CACHE": "0"}
-    out = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET, str(args.n)], check=True, env=env,
-                         capture_output=True, text=True).stdout.strip().splitlines()[-1]
-    record = json.loads(out)
+
+    def fresh(snippet: str) -> dict:
+        out = subprocess.run([sys.executable, "-c", snippet, str(args.n)], check=True, env=env,
+                             capture_output=True, text=True).stdout.strip().splitlines()[-1]
+        return json.loads(out)
+
+    record = fresh(_COMPILE_SNIPPET)
     print(f"compile (cache off, fresh process): one problem of bucket {record['bucket']}: first call "
           f"{record['single_bucket_first_call_s']:.1f} s (compile + solve); then {args.n} problems "
           f"(cold, target <= 10 s): {record['batch_first_call_s']:.1f} s; {record['compiled_variants']} compiled variants")
+    record.update(fresh(_DEFAULT_CALL_SNIPPET))
+    print(f"  the default call alone (no bucket: horizon buckets) in another fresh process: first "
+          f"{record['default_first_call_s']:.1f} s (target <= 10 s), second {record['default_second_call_s']:.2f} s; "
+          f"{record['default_compiled_variants']} compiled variants")
     return save("compile", {"hardware": hw, "n": args.n, **record})
 
 

@@ -21,23 +21,25 @@ def _problems(n: int):
 
 
 def test_a_large_planner_batch_runs_in_calls_of_one_width(monkeypatch):
-    problems = _problems(CPU_CALL_WIDTH + 9)
+    """``nlp.batch_size`` 8 (on a CPU the default is :data:`CPU_CALL_WIDTH`): 12 problems in two calls of 8."""
+    width = 8
+    problems = _problems(width + 4)
     widths, ranked = [], []
     real_solve, real_rank = solver.solve, ranking.ranking_cost
     monkeypatch.setattr(solver, "solve", lambda batch, options, **kw: widths.append(batch.init.shape[0])
                         or real_solve(batch, options, **kw))
     monkeypatch.setattr(ranking, "ranking_cost", lambda batch: ranked.append(batch.init.shape[0]) or real_rank(batch))
-    settings = NLPSettings()
-    assert nlp_calls.call_width(settings) == CPU_CALL_WIDTH
+    assert nlp_calls.call_width(NLPSettings()) == CPU_CALL_WIDTH
+    settings = NLPSettings(batch_size=width)
     out = solve_batch(problems, settings, ref.SMALL)
-    assert set(widths) == {CPU_CALL_WIDTH} and len(widths) >= 2
+    assert widths == [width, width]
     alone = {p.id: ref.solve_alone(p, replace(ref.FAST, homotopy=False)) for p in ref.skeleton_instances()}
     for a, p in zip(out, problems):
         b = alone[p.id.rsplit("-", 1)[0]]
         assert a.id == p.id and a.feasible == b.feasible
         np.testing.assert_allclose(a.trajectory, b.trajectory, atol=1e-6)
     costs = rank_batch(problems, settings, ref.SMALL)
-    assert ranked == [CPU_CALL_WIDTH, CPU_CALL_WIDTH]
+    assert ranked == [width, width]
     want = [ref.cost(p, init_path.initial_path(p) if p.init is None else np.asarray(p.init))
             for p in problems]
     np.testing.assert_allclose(costs, want, rtol=1e-9)
