@@ -176,10 +176,10 @@ def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=No
 
         return solve_problems_ipopt(problems, tol=settings.tol)
     width = call_width(settings)
-    per_call = None if width is None else max(1, width // starts)
-    options, mesh = solver_options(settings, starts), device_mesh(settings)
     if width is not None and starts > width:
         raise ConfigError(f"nlp.batch_size={width} cannot hold the {starts} starts of one problem")
+    per_call = None if width is None else width // starts  # problems per call
+    options, mesh = solver_options(settings, starts), device_mesh(settings)
     return [s for chunk in _in_calls(problems, per_call)
             for s in solve_problems(chunk, options, bucket=bucket if settings.fixed_bucket else None,
                                     batch_size=width, mesh=mesh)]

@@ -310,16 +310,13 @@ def _backtracking(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array,
                   prm: SolverParams, running: Array) -> _Search:
     """The backtracking ``while_loop`` of :func:`line_search`."""
 
-    def test(merit, alpha):
-        return _armijo(st, slope, merit, alpha)
-
     def cond(c):
         return (c.k == 0) | ((c.k < static.line_search_steps) & jnp.any(running & ~c.found))
 
     def body(c):
         alpha = jnp.where(c.found | (c.k == 0), c.alpha, 0.5 * c.alpha)
         x, merit = _candidate(st, batch, dx, alpha, static, prm, running & ~c.found)
-        new = _Search(c.k + 1, alpha, test(merit, alpha), x, merit)
+        new = _Search(c.k + 1, alpha, _armijo(st, slope, merit, alpha), x, merit)
         keep = lambda old, nw: jnp.where(c.found.reshape(c.found.shape + (1,) * (old.ndim - 1)), old, nw)  # noqa: E731
         return jax.tree.map(keep, c, new)._replace(k=c.k + 1)
 

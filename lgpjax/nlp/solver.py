@@ -466,7 +466,6 @@ def horizon_classes(horizons: Sequence[int], step_multiple: int = 64) -> list[np
     return [np.flatnonzero(T > cut), np.flatnonzero(T <= cut)]
 
 
-
 def solve_problems(
     problems: Sequence[NLPProblem],
     options: SolverOptions = SolverOptions(),
@@ -511,6 +510,45 @@ def solve_problems(
     for p in problems:
         validate_problem(p)  # before the starts are derived from them
     expanded, owner = expand_starts(problems, options.starts, options.homotopy)
+    if batch_size is not None and batch_size < len(problems) * options.starts:
+        raise ConfigError(f"batch_size={batch_size} cannot hold {len(problems) * options.starts} problems "
+                          f"({len(problems)} x {options.starts} starts)")
+    variants = [options] + [replace(options, mu_init=float(mu)) for mu in options.penalty_starts]
+    threads = _threads(options, mesh)
+    plan = _plan_calls(expanded, options, len(variants), threads, bucket, batch_size, mesh)
+
+    def solve_call(job: tuple[int, int, np.ndarray]) -> BatchSolution:
+        k, ci, rows = job
+        batch = take(plan.hosts[ci], np.concatenate([rows, np.zeros(plan.widths[ci] - rows.size, int)]))
+        with _DISPATCH:  # one thread traces and compiles a new shape, the others then find it cached
+            out = solve(batch, variants[k], mesh=mesh, live=rows.size)  # returns once dispatched (asynchronous)
+        return jax.device_get(out)
+
+    if len(plan.jobs) > 1 and threads > 1:
+        with ThreadPoolExecutor(min(len(plan.jobs), threads)) as pool:
+            parts = list(pool.map(solve_call, plan.jobs))
+    else:
+        parts = [solve_call(job) for job in plan.jobs]
+    found = {(k, int(plan.classes[ci][r])): (out, q)
+             for (k, ci, rows), out in zip(plan.jobs, parts) for q, r in enumerate(rows)}
+    return _best_of(problems, owner, found, len(variants), (time.perf_counter() - start) / len(problems))
+
+
+class _CallPlan(NamedTuple):
+    """The calls of :func:`solve_problems`: its lanes in horizon classes, each class one padded batch."""
+
+    classes: list[np.ndarray]  # the lane numbers (into the expanded problems) of each class
+    hosts: list[ProblemBatch]  # each class's host batch, its rows in the order of ``classes``
+    widths: list[int]  # each class's call width
+    jobs: list[tuple[int, int, np.ndarray]]  # (penalty variant, class, rows of its batch), the most work first
+
+
+def _plan_calls(expanded: Sequence[NLPProblem], options: SolverOptions, variants: int, threads: int,
+                bucket: Bucket | None, batch_size: int | None, mesh) -> _CallPlan:
+    """The horizon classes (:func:`horizon_classes`, one class with a given ``bucket``), their buckets and
+    host batches, the call width of each, and the calls: every class's thread groups
+    (:func:`_thread_groups`, the threads shared out over the ``variants`` penalties) cut to the width,
+    once per penalty variant."""
     n = len(expanded)
     horizons = [p.T for p in expanded]
     if bucket is not None:
@@ -518,53 +556,34 @@ def solve_problems(
     else:
         classes = horizon_classes(horizons, options.step_multiple) if options.horizon_split else [np.arange(n)]
         buckets = [bucket_for([expanded[j] for j in c], options.step_multiple) for c in classes]
-    variants = [options] + [replace(options, mu_init=float(mu)) for mu in options.penalty_starts]
-    threads = _threads(options, mesh)
-    per_variant = max(1, -(-threads // len(variants)))  # threads per variant
-    # per class: its lanes' thread groups, as rows of the class's batch
-    groups = [_thread_groups([horizons[j] for j in c], per_variant) for c in classes]
+    per_variant = max(1, -(-threads // variants))  # threads per variant
+    groups = [_thread_groups([horizons[j] for j in c], per_variant) for c in classes]  # rows of the class's batch
     if batch_size is not None:
         widths = [int(batch_size)] * len(classes)
     elif _sorts(options, mesh):
         widths = [sorted_width(max(g.size for g in gs)) for gs in groups]
     else:
         widths = [batch_width(c.size, mesh) for c in classes]
-    if batch_size is not None and batch_size < len(problems) * options.starts:
-        raise ConfigError(f"batch_size={batch_size} cannot hold {len(problems) * options.starts} problems "
-                          f"({len(problems)} x {options.starts} starts)")
-    hosts = [build_batch([expanded[j] for j in c], b) for c, b in zip(classes, buckets)]
-
-    def solve_call(job: tuple[int, int, np.ndarray]) -> BatchSolution:
-        k, ci, rows = job
-        width = widths[ci]
-        batch = take(hosts[ci], np.concatenate([rows, np.zeros(width - rows.size, int)]))
-        with _DISPATCH:  # one thread traces and compiles a new shape, the others then find it cached
-            out = solve(batch, variants[k], mesh=mesh, live=rows.size)  # returns once dispatched (asynchronous)
-        return jax.device_get(out)
-
     # a fixed width too narrow for a group (the homotopy starts): several calls of it
-    jobs = [(k, ci, g[lo:lo + widths[ci]]) for k in range(len(variants)) for ci, gs in enumerate(groups)
+    jobs = [(k, ci, g[lo:lo + widths[ci]]) for k in range(variants) for ci, gs in enumerate(groups)
             for g in gs for lo in range(0, g.size, widths[ci])]
-    # the most work first (padded steps x lanes), so that the threads finish together
-    jobs.sort(key=lambda job: -buckets[job[1]].steps * job[2].size)
-    if len(jobs) > 1 and threads > 1:
-        with ThreadPoolExecutor(min(len(jobs), threads)) as pool:
-            parts = list(pool.map(solve_call, jobs))
-    else:
-        parts = [solve_call(job) for job in jobs]
-    found = {(k, int(classes[ci][r])): (out, q) for (k, ci, rows), out in zip(jobs, parts) for q, r in enumerate(rows)}
-    elapsed = (time.perf_counter() - start) / len(problems)
+    jobs.sort(key=lambda job: -buckets[job[1]].steps * job[2].size)  # so that the threads finish together
+    hosts = [build_batch([expanded[j] for j in c], b) for c, b in zip(classes, buckets)]
+    return _CallPlan(classes, hosts, widths, jobs)
+
+
+def _best_of(problems: Sequence[NLPProblem], owner: Sequence[int], found: dict, variants: int,
+             seconds: float) -> list[NLPSolution]:
+    """Per problem the best (:func:`_better`) of its lanes' solutions over every penalty variant, its
+    ``iterations`` summed over them; ``found[k, j]`` is ``(output, row)`` of lane ``j`` at variant ``k``."""
     results: list[NLPSolution | None] = [None] * len(problems)
     iterations = [0] * len(problems)
-    for k in range(len(variants)):  # variant by variant, lane by lane: the order that breaks ties
+    for k in range(variants):  # variant by variant, lane by lane: the order that breaks ties
         for j, i in enumerate(owner):
             out, q = found[k, j]
-            candidate = _solution(problems[i], out, q, elapsed, ())
+            candidate = _solution(problems[i], out, q, seconds, ())
             iterations[i] += candidate.iterations
             if results[i] is None or _better(candidate, results[i]):
                 results[i] = candidate
-    final = []
-    for i, (problem, solution) in enumerate(zip(problems, results)):
-        final.append(NLPSolution(**{**solution.__dict__, "iterations": iterations[i],
-                                    "warnings": problem_warnings(problem)}))
-    return final
+    return [replace(solution, iterations=iterations[i], warnings=problem_warnings(problem))
+            for i, (problem, solution) in enumerate(zip(problems, results))]
