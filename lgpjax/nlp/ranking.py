@@ -9,7 +9,6 @@ jitted, vmapped call per bucket and batch width.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from functools import partial
 
 import jax
 import numpy as np
@@ -25,10 +24,13 @@ from lgpjax.nlp.batch import (
 )
 from lgpjax.nlp.compile_cache import enable_compile_cache
 from lgpjax.nlp.problem import NLPProblem
+from lgpjax.nlp.program_cache import cached_jit, register_types
 from lgpjax.nlp.sharding import padded_width, shard, sorted_width
 
+register_types((ProblemBatch,))  # the argument of the kept program
 
-@partial(jax.jit)
+
+@cached_jit()
 def ranking_cost(batch: ProblemBatch) -> jax.Array:
     """``[N]``: the cost ``f`` of every problem of a padded batch at its ``init`` path."""
     return jax.vmap(lambda p: terms.cost(p.init, p))(batch)

@@ -60,6 +60,7 @@ from lgpjax.nlp.newton import (
     per_problem,
 )
 from lgpjax.nlp.options import SolverOptions, SolverParams, SolverStatic
+from lgpjax.nlp.program_cache import cached_jit, register_types
 from lgpjax.nlp.problem import Multipliers, NLPProblem, NLPSolution, problem_warnings, validate_problem
 from lgpjax.nlp.sharding import batch_width, padded_width, shard, sorted_width
 
@@ -93,6 +94,9 @@ class BatchSolution(NamedTuple):
     outer_iterations: Array
     lam_eq: Array
     lam_in: Array
+
+
+register_types((ProblemBatch, SolverParams, BatchSolution))  # the arguments and results of the kept programs
 
 
 # --- batch loop ------------------------------------------------------------------------------
@@ -180,7 +184,7 @@ def _params(prm: SolverParams, dtype) -> SolverParams:
     return SolverParams(*(jnp.asarray(v, dtype) for v in prm))
 
 
-@partial(jax.jit, static_argnums=2)
+@cached_jit(static_argnums=(2,))
 def _solve_jit(batch: ProblemBatch, prm: SolverParams, static: SolverStatic) -> BatchSolution:
     prm = _params(prm, batch.init.dtype)
     state = per_problem(static, lambda p: init_state(p, prm, static), batch)
@@ -262,7 +266,7 @@ def _running_first(st: SolverState, batch: ProblemBatch, lanes: Array):
     return jax.tree.map(take_, st), jax.tree.map(take_, batch), lanes[order]
 
 
-@partial(jax.jit, static_argnums=(3, 4))
+@cached_jit(static_argnums=(3, 4))
 def _solve_sorted_jit(batch: ProblemBatch, prm: SolverParams, live: Array, static: SolverStatic,
                       round_ticks: int) -> BatchSolution:
     """The whole solve in one call at one width, the running lanes gathered first every ``round_ticks``.
