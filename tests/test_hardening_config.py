@@ -296,7 +296,8 @@ def test_bad_config_or_record_gives_one_line_before_any_work(world, case, tmp_pa
     assert all(s not in lines[0] for s in case.absent), lines[0]
     assert len(lines[0]) < 600, lines[0]  # compact, even with two long temporary paths
     assert _digest(watch) == before  # nothing lost or changed
-    assert not any(cache.iterdir()), "data was generated before the error"
+    # nothing generated; recordings read before the error may be in the parsed-data cache
+    assert [q.name for q in cache.iterdir() if q.name != "parsed"] == [], "data was generated before the error"
 
 
 def test_resume_with_the_same_data_and_code_reuses_every_run(world):

@@ -52,7 +52,9 @@ from pathlib import Path
 import numpy as np
 
 from lgpjax.data import format as fmt
+from lgpjax.data import parsed_cache
 from lgpjax.data.errors import DataError, data_error
+from lgpjax.data.parsed_cache import file_sha256
 from lgpjax.data.records import Recording
 
 _RECORDING_NAME = re.compile(r"^p(\d+)_(\d+)$")
@@ -209,21 +211,6 @@ def dataset_files(directory: str | Path) -> list[Path]:
     except OSError:
         files = []
     return [d / fmt.SCENE_FILE, d / fmt.MANIFEST_FILE, *files]
-
-
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 (hex) of the bytes of ``path``, read in 1 MiB blocks.
-
-    Raises:
-      OSError: the file cannot be read.
-    """
-    import hashlib
-
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for chunk in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def dataset_fingerprint(directory: str | Path) -> str:
@@ -559,10 +546,23 @@ def load_recording(directory: str | Path, name: str) -> Recording:
     file's rows (end inclusive, double ``null`` rows kept); ``gaze`` is None when its file is
     absent; ``tasks`` comes from the instructions file, else from the segmentation file's task
     labels, else is None (``extra["tasks_source"]`` says which).
+
+    A recording read before with the same file contents and the same loader comes from the
+    parsed cache instead of the HDF5 files (:mod:`lgpjax.data.parsed_cache`; off with
+    ``LGPJAX_PARSED_CACHE=0``); any change to a file is read and validated again.
     """
     directory = Path(directory)
     if not directory.is_dir():
         raise DataError(f"{directory}: MoGaze directory not found")
+    files = recording_files(directory, name)
+    sources = {"scene": (directory / fmt.SCENE_FILE, True), "human": (files["human"], True),
+               "objects": (files["objects"], True), "segments": (files["segments"], True),
+               "gaze": (files["gaze"], False), "instructions": (files["instructions"], False)}
+    return parsed_cache.load_or_read(directory, name, sources, lambda: _read_recording(directory, name))
+
+
+def _read_recording(directory: Path, name: str) -> Recording:
+    """:func:`load_recording` without the parsed cache: read and check every file."""
     files = recording_files(directory, name)
     scene_path = directory / fmt.SCENE_FILE
     scene = read_scene(scene_path)
