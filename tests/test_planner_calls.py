@@ -45,6 +45,24 @@ def test_a_large_planner_batch_runs_in_calls_of_one_width(monkeypatch):
     np.testing.assert_allclose(costs, want, rtol=1e-9)
 
 
+def test_off_the_cpu_every_planner_call_has_one_width_and_runs_in_one_program(monkeypatch):
+    """A GPU backend: the calls take :data:`GPU_CALL_WIDTH` lanes and the solver no compaction (one compiled
+    program per bucket and width); the CPU keeps its width and its regrouping; a mesh the solver's widths."""
+    import jax
+
+    from lgpjax.nlp import SolverOptions
+
+    cpu = nlp_calls.solver_options(NLPSettings())
+    assert cpu.chunk_iterations == SolverOptions.chunk_iterations is not None
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert nlp_calls.call_width(NLPSettings()) == nlp_calls.GPU_CALL_WIDTH
+    assert nlp_calls.call_width(NLPSettings(batch_size=64)) == 64
+    assert nlp_calls.call_width(NLPSettings(devices=2)) is None
+    gpu = nlp_calls.solver_options(NLPSettings(), starts=4)
+    assert gpu.chunk_iterations is None and gpu.starts == 4
+    assert replace(gpu, chunk_iterations=cpu.chunk_iterations) == replace(cpu, starts=4)
+
+
 def test_more_starts_than_the_call_width_is_a_config_error():
     with pytest.raises(ConfigError, match="nlp.batch_size=2 cannot hold the 4 starts"):
         solve_batch(_problems(1), NLPSettings(batch_size=2), ref.SMALL, starts=4)

@@ -6,9 +6,9 @@ from :func:`run_bucket`) and the sharding of the batch axis over devices
 (``NLPSettings.devices``) live here and nowhere else.
 
 Shapes: the solver pads every problem of a call to one bucket (horizon, waypoint and
-disc counts) and, on a CPU, the batch to one width (:data:`CPU_CALL_WIDTH`, larger batches in
-several calls); elsewhere to the solver's :func:`lgpjax.nlp.sharding.batch_width`; each
-distinct padded shape compiles once.
+disc counts) and, without a mesh, the batch to one width (:data:`CPU_CALL_WIDTH` on a CPU,
+:data:`GPU_CALL_WIDTH` elsewhere; larger batches in several calls); with a mesh to the solver's
+:func:`lgpjax.nlp.sharding.batch_width`; each distinct padded shape compiles once.
 With ``fixed_bucket`` the run's bucket is passed, so a whole run compiles one shape per
 batch size (a power of two, times the device count when sharded).
 
@@ -39,8 +39,8 @@ class NLPSettings:
       tol: feasibility tolerance on the largest constraint violation (m).
       dtype: ``float64`` (CPU) or ``float32`` (GPU).
       batch_size: the width of every solver and ranking call (lanes per padded batch; more run
-        in further calls); None: on a CPU without ``devices`` :data:`CPU_CALL_WIDTH`, else the
-        solver's default per call.
+        in further calls); None: without ``devices`` :data:`CPU_CALL_WIDTH` on a CPU and
+        :data:`GPU_CALL_WIDTH` elsewhere, with ``devices`` the solver's default per call.
       fixed_bucket: pad every call of a run to the run's bucket (one compile per batch size
         for the run) when the solver takes ``bucket=``; False: each call pads to its own.
       search_starts: initialisations of a candidate's first solve in a search.
@@ -126,15 +126,26 @@ calls took widths 8, 32 and 128 for the solver and 512 for the ranking (6 varian
 buckets). In the CPU sorted solve padding lanes start finished and cost little."""
 
 
+GPU_CALL_WIDTH = 512
+"""On a GPU (any backend but the CPU) without a mesh and without ``NLPSettings.batch_size``, the width of
+every solver and ranking call, each solver call one compiled program run to its end (no compaction between
+chunks of steps, :func:`solver_options`). A planner call holds few NLPs (an Experiment A run of 8 segments
+on an H200: 375 NLPs in 59 solver calls) and below a few hundred lanes a GPU batch step costs about the
+same whatever its width (about 2 ms on an H100, latency), so compacting the finished problems away saved
+nothing there, while every compaction width of every bucket compiled a program of its own: that run
+compiled 37 variants and spent 298 of its 319 s in the NLP stage, mostly compiling."""
+
+
 def call_width(settings: NLPSettings) -> int | None:
-    """The fixed width of the planner's solver and ranking calls: ``settings.batch_size``, or on a CPU
-    without a mesh :data:`CPU_CALL_WIDTH`; None: the solver's own choice per call."""
+    """The fixed width of the planner's solver and ranking calls: ``settings.batch_size``, else without a mesh
+    :data:`CPU_CALL_WIDTH` on a CPU and :data:`GPU_CALL_WIDTH` elsewhere; None (a mesh): the solver's own
+    choice per call."""
     import jax
 
     if settings.batch_size is not None:
         return settings.batch_size
-    if settings.devices is None and jax.default_backend() == "cpu":
-        return CPU_CALL_WIDTH
+    if settings.devices is None:
+        return CPU_CALL_WIDTH if jax.default_backend() == "cpu" else GPU_CALL_WIDTH
     return None
 
 
@@ -153,11 +164,17 @@ def run_bucket(problems: Sequence[NLPProblem]):
 
 
 def solver_options(settings: NLPSettings, starts: int = 1):
-    """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations."""
+    """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations; off the CPU every
+    call is one program run to its end (``chunk_iterations=None``: no compaction, one compiled variant per
+    bucket and width, see :data:`GPU_CALL_WIDTH`)."""
+    import jax
+
     from lgpjax.nlp import SolverOptions
 
+    chunks = SolverOptions.chunk_iterations if jax.default_backend() == "cpu" else None
     return SolverOptions(tol=settings.tol, dtype=settings.dtype, starts=starts, homotopy=settings.homotopy,
-                         penalty_starts=SolverOptions.penalty_starts if settings.penalty_starts else ())
+                         penalty_starts=SolverOptions.penalty_starts if settings.penalty_starts else (),
+                         chunk_iterations=chunks)
 
 
 def solve_batch(problems: Sequence[NLPProblem], settings: NLPSettings, bucket=None, *,
