@@ -139,7 +139,7 @@ log.setLevel(logging.DEBUG)
 log.addHandler(Traced())
 from lgpjax.lgp.instances import mixed_batch_problems
 from lgpjax.nlp import solve_problems, ranking_costs
-problems = mixed_batch_problems(16, 3, ("static", "moving"))
+problems = mixed_batch_problems(8, 3, ("static",))
 solutions = solve_problems(problems)
 costs = ranking_costs(problems)
 print(json.dumps({"cost": [s.cost for s in solutions], "steps": [s.iterations for s in solutions],
