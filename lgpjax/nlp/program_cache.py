@@ -18,6 +18,8 @@ path compiles device-specific kernels that this cache does not cover), for argum
 device, and only while the compilation cache is on (``LGPJAX_COMPILE_CACHE``,
 ``--no-compile-cache``). An unreadable or corrupt file is traced again and rewritten; a program
 that cannot be exported falls back to the plain ``jax.jit`` (the same results either way).
+Files of an older source are never read again and are not removed (about 200 kB each); the
+directory can be deleted at any time.
 """
 
 from __future__ import annotations
