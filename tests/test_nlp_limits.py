@@ -176,6 +176,65 @@ def test_numbers_in_warnings_and_errors_are_compact(tmp_path, capsys):
     assert code == 2 and len(err) == 1 and "field 'dt'" in err[0] and len(err[0]) < 200
 
 
+def _warnings_step_by_step(p: NLPProblem) -> tuple[str, ...]:
+    """Reference for :func:`problem_warnings`: every disc and every step checked one at a time."""
+    notes = []
+    x0 = np.asarray(p.x0, dtype=float)
+    for i, ob in enumerate(p.obstacles):
+        for t in (0, 1):
+            if ob.active_at(t) and np.linalg.norm(x0 - ob.center_at(t)) - ob.radius - p.robot_radius < p.margin:
+                notes.append(("x0", i, t))
+                break
+    for k, wp in enumerate(p.waypoints):
+        for i, ob in enumerate(p.obstacles):
+            for t in range(wp.t, wp.last + 1):
+                if ob.active_at(t) and (np.linalg.norm(np.asarray(wp.center) - ob.center_at(t)) + wp.radius
+                                        < ob.radius + p.robot_radius + p.margin):
+                    notes.append((k, i, t))
+                    break
+    return tuple(notes)
+
+
+def test_warnings_equal_a_step_by_step_check_of_every_disc():
+    """Random problems with static, windowed and moving discs near the start and the waypoint circles: the
+    same notes (which circle or start, which disc, the first step) as checking every step alone."""
+    rng = np.random.default_rng(11)
+    found = 0
+    for n in range(60):
+        T = int(rng.integers(8, 40))
+        x0 = tuple(rng.uniform(-1, 1, 2))
+        wps, t = [], 1
+        while t < T - 2:
+            end = min(T, t + int(rng.integers(0, 4)))
+            wps.append(Waypoint(t, tuple(rng.uniform(-1, 1, 2)), float(rng.uniform(0, 0.3)), end if end > t else None))
+            t = end + int(rng.integers(2, 8))
+        obstacles = []
+        for _ in range(int(rng.integers(1, 6))):
+            radius = float(rng.uniform(0.1, 0.9))
+            kind = rng.integers(3)
+            if kind == 2:
+                path = np.cumsum(rng.normal(0, 0.1, (T + 1, 2)), axis=0) + rng.uniform(-1, 1, 2)
+                obstacles.append(Obstacle.moving(path, radius))
+            else:
+                lo = int(rng.integers(0, T))
+                window = (lo, int(rng.integers(lo, T + 1))) if kind == 1 else None
+                obstacles.append(Obstacle(tuple(rng.uniform(-1, 1, 2)), radius, window=window))
+        p = NLPProblem(f"w{n}", x0, T, tuple(wps), tuple(obstacles))
+        want = _warnings_step_by_step(p)
+        notes = problem_warnings(p)
+        got = []
+        for note in notes:
+            if note.startswith("x0"):
+                m = re.match(r"x0 lies inside obstacles\[(\d+)\].* at step (\d)", note)
+                got.append(("x0", int(m[1]), int(m[2])))
+            else:
+                m = re.match(r"waypoints\[(\d+)\]'s circle lies inside obstacles\[(\d+)\] at step (\d+)", note)
+                got.append((int(m[1]), int(m[2]), int(m[3])))
+        assert sorted(got, key=str) == sorted(want, key=str), (p.id, notes, want)
+        found += len(want)
+    assert found > 20  # the random problems do hit both kinds of note
+
+
 # -- input size, streamed chunks ----------------------------------------------------------------
 
 

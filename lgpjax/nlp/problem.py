@@ -24,6 +24,7 @@ padded batch is built from a list of these by :mod:`lgpjax.nlp.batch`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -225,6 +226,10 @@ def _first_bad(values: np.ndarray, bad: np.ndarray) -> str:
 
 def _finite(value, what: str, pid: str, *, limit: float | None = MAX_COORDINATE) -> None:
     """``value`` (a number or an array) finite, and with ``limit`` within ``[-limit, limit]``."""
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        number = float(value)  # a scalar passes without building an array (most of the fields)
+        if math.isfinite(number) and (limit is None or abs(number) <= limit):
+            return
     values = np.asarray(value, dtype=float)
     bad = ~np.isfinite(values)
     if np.any(bad):
@@ -237,6 +242,9 @@ def _finite(value, what: str, pid: str, *, limit: float | None = MAX_COORDINATE)
 
 
 def _point(value, what: str, pid: str) -> None:
+    if (isinstance(value, tuple) and len(value) == 2 and all(type(v) in (int, float) for v in value)
+            and all(math.isfinite(v) and abs(v) <= MAX_COORDINATE for v in value)):
+        return  # a valid (x, y) of Python numbers, the usual case, without building an array
     if np.shape(value) != (2,):
         raise ProblemError(f"problem {pid!r}: {what} must be [x, y], got an array of shape {list(np.shape(value))}")
     _finite(value, what, pid)
@@ -363,16 +371,33 @@ def problem_warnings(p: NLPProblem) -> tuple[str, ...]:
                     "the trajectory starts in collision"
                 )
                 break
+    groups = [[(i, ob) for i, ob in enumerate(p.obstacles) if ob.centers is None],
+              [(i, ob) for i, ob in enumerate(p.obstacles) if ob.centers is not None]]
+    arrays = []  # per group: indices, centres ([M, 2] static, [M, T + 1, 2] moving), reach, first and last step
+    for group in groups:
+        if group:
+            index = np.array([i for i, _ in group])
+            centers = np.stack([np.asarray(ob.center if ob.centers is None else ob.centers, dtype=float) for _, ob in group])
+            reach = np.array([ob.radius for _, ob in group]) + p.robot_radius + p.margin
+            lo = np.array([0 if ob.window is None else ob.window[0] for _, ob in group])
+            hi = np.array([p.T if ob.window is None else ob.window[1] for _, ob in group])
+            arrays.append((index, centers, reach, lo, hi))
     for k, wp in enumerate(p.waypoints):
         c = np.asarray(wp.center, dtype=float)
-        steps = range(wp.t, wp.last + 1)
-        for i, ob in enumerate(p.obstacles):
-            for t in steps:
-                if not ob.active_at(t):
-                    continue
-                far = np.linalg.norm(c - ob.center_at(t)) + wp.radius
-                if far < ob.radius + p.robot_radius + p.margin:
-                    notes.append(f"waypoints[{k}]'s circle lies inside obstacles[{i}] at step {t}: "
-                                 "it cannot be reached without collision")
-                    break
+        steps = np.arange(wp.t, wp.last + 1)
+        hits = []  # (obstacle index, first step at which the circle lies inside it)
+        for index, centers, reach, lo, hi in arrays:
+            if centers.ndim == 2:  # static: the same distance at every step of the window within the span
+                far = np.hypot(*(c - centers).T) + wp.radius  # the circle's farthest point from the centre
+                first = np.maximum(wp.t, lo)
+                inside = (far < reach) & (first <= np.minimum(wp.last, hi))
+                hits += [(int(i), int(t)) for i, t in zip(index[inside], first[inside])]
+            else:
+                far = np.hypot(*np.moveaxis(c - centers[:, steps], -1, 0)) + wp.radius  # [M, steps]
+                inside = (lo[:, None] <= steps) & (steps <= hi[:, None]) & (far < reach[:, None])
+                rows = np.flatnonzero(inside.any(axis=1))
+                hits += [(int(index[r]), int(steps[np.argmax(inside[r])])) for r in rows]
+        for i, t in sorted(hits):
+            notes.append(f"waypoints[{k}]'s circle lies inside obstacles[{i}] at step {t}: "
+                         "it cannot be reached without collision")
     return tuple(notes)
