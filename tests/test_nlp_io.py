@@ -210,6 +210,16 @@ BAD_RECORDS = {
     "zero gamma": (_mutated(weights__gamma=0), "field 'weights.gamma': must be > 0"),
     "init too short": (_mutated(init=[[0, 0]] * 5), "field 'init': must be null or a list of T = 6 points [x, y], got a list of 5 rows"),
     "init row of three": (_mutated(init=[[0, 0]] * 5 + [[0, 0, 0]]), "field 'init[5]': must be a list [x, y]"),
+    # rows of points are checked at once; a bad one still names its row and coordinate
+    "init with a string": (_mutated(init=[[0, 0]] * 5 + [[0, "1"]]), "field 'init[5][1]': must be a number, got the string"),
+    "init with a boolean": (_mutated(init=[[0, 0]] * 4 + [[True, 0], [0, 0]]),
+                            "field 'init[4][0]': must be a number, got the boolean true"),
+    "init with a huge integer": (_mutated(init=[[0, 0]] * 5 + [[0, 10 ** 400]]),
+                                 "field 'init[5][1]': must be a finite number, got a huge integer"),
+    "centers beyond the coordinate limit": (
+        _mutated(obstacles__2__centers=[[0, 0]] * 6 + [[2e6, 0]]), "field 'obstacles[2].centers[6][0]': must lie within +-1e+06 m"),
+    "centers row a number": (_mutated(obstacles__2__centers=[[0, 0]] * 3 + [5] + [[0, 0]] * 3),
+                             "field 'obstacles[2].centers[3]': must be a list [x, y] of two numbers, got the number 5"),
 }
 
 

@@ -149,6 +149,18 @@ class _Line:
             self.fail(field, f"must be a list [x, y] of two numbers, got {_describe(value)}")
         return (self.coordinate(value[0], f"{field}[0]"), self.coordinate(value[1], f"{field}[1]"))
 
+    def points(self, rows: list, field: str) -> np.ndarray:
+        """``[len(rows), 2]`` float: every row checked as :meth:`point` (``field[t]`` names a bad one)."""
+        if all(type(row) is list and len(row) == 2 and type(row[0]) in (int, float) and type(row[1]) in (int, float)
+               for row in rows):  # the usual case: checked at once, without a call per number
+            try:
+                array = np.array(rows, dtype=float).reshape(len(rows), 2)
+            except OverflowError:  # an integer too large for a float: the row by row path names it
+                array = None
+            if array is not None and np.all(np.abs(array) <= MAX_COORDINATE):  # False for NaN and inf too
+                return array
+        return np.array([self.point(row, f"{field}[{t}]") for t, row in enumerate(rows)], dtype=float).reshape(len(rows), 2)
+
     def object_(self, value: Any, field: str, known: Sequence[str], required: Sequence[str]) -> dict[str, Any]:
         if not isinstance(value, dict):
             self.fail(field, f"must be a JSON object, got {_describe(value)}")
@@ -258,7 +270,7 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
             if not isinstance(centers, list) or len(centers) != T + 1:
                 size = f"a list of {len(centers)} rows" if isinstance(centers, list) else _describe(centers)
                 line.fail(f"{field}.centers", f"must be a list of T + 1 = {T + 1} points [x, y] (steps 0..T), got {size}")
-            path = np.array([line.point(row, f"{field}.centers[{t}]") for t, row in enumerate(centers)], dtype=float)
+            path = line.points(centers, f"{field}.centers")
             obstacles.append(Obstacle.moving(path, radius, window=window, name=name))
 
     init = None
@@ -267,7 +279,7 @@ def _parse_problem(obj: Any, line: _Line) -> NLPProblem:
         if not isinstance(raw_init, list) or len(raw_init) != T:
             size = f"a list of {len(raw_init)} rows" if isinstance(raw_init, list) else _describe(raw_init)
             line.fail("init", f"must be null or a list of T = {T} points [x, y], got {size}")
-        init = np.array([line.point(row, f"init[{t}]") for t, row in enumerate(raw_init)], dtype=float)
+        init = line.points(raw_init, "init")
     x_prev = None if obj.get("x_prev") is None else line.point(obj["x_prev"], "x_prev")
     init_multipliers = None
     raw_mult = obj.get("init_multipliers")
