@@ -39,3 +39,13 @@ def cache_dir() -> Path:
     xdg = os.environ.get("XDG_CACHE_HOME")
     base = Path(xdg) if xdg else Path.home() / ".cache"
     return base / "lgpjax"
+
+
+OFF_VALUES = ("0", "false", "off", "no")
+
+
+def switched_off(variable: str) -> bool:
+    """True when the environment variable ``variable`` is one of :data:`OFF_VALUES` (any case, spaces
+    ignored): the switch of the project's on-by-default caches (``LGPJAX_COMPILE_CACHE``,
+    ``LGPJAX_PARSED_CACHE``)."""
+    return os.environ.get(variable, "").strip().lower() in OFF_VALUES

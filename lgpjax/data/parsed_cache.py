@@ -84,7 +84,9 @@ _state: dict[str, object] = {"code": None, "unwritable": set()}  # cache directo
 
 def cache_disabled_by_env() -> bool:
     """True when ``LGPJAX_PARSED_CACHE`` turns the cache off."""
-    return os.environ.get(ENV, "").strip().lower() in ("0", "false", "off", "no")
+    from lgpjax.paths import switched_off
+
+    return switched_off(ENV)
 
 
 def parsed_cache_dir() -> Path:

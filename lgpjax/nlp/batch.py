@@ -134,19 +134,24 @@ def _fits(p: NLPProblem, bucket: Bucket) -> bool:
     return p.T <= bucket.steps and len(p.obstacles) - moving <= bucket.obstacles and moving <= bucket.moving
 
 
-def build_batch(problems: Sequence[NLPProblem], bucket: Bucket | None = None, step_multiple: int = 64) -> ProblemBatch:
+def build_batch(problems: Sequence[NLPProblem], bucket: Bucket | None = None, step_multiple: int = 64, *,
+                validated: bool = False) -> ProblemBatch:
     """Validate and pad ``problems`` into one host-side (numpy float64) :class:`ProblemBatch`.
 
     Args:
       problems: the NLPs; their order is the batch order.
       bucket: padded sizes (default :func:`bucket_for`); must hold every problem.
       step_multiple: step rounding used when ``bucket`` is None.
+      validated: the caller has passed every problem through
+        :func:`lgpjax.nlp.problem.validate_problem` already (the solver's starts: its checked
+        problems with the initial paths it derived); they are not checked again.
 
     Returns:
       The batch; ``init`` is ``problem.init`` or :func:`lgpjax.nlp.init_path.initial_path`.
     """
-    for p in problems:
-        validate_problem(p)
+    if not validated:
+        for p in problems:
+            validate_problem(p)
     if bucket is None:
         bucket = bucket_for(problems, step_multiple)
     S, M, Mm = bucket

@@ -26,7 +26,9 @@ _state: dict[str, object] = {"done": False, "path": None}
 
 def cache_disabled_by_env() -> bool:
     """True when ``LGPJAX_COMPILE_CACHE`` turns the cache off."""
-    return os.environ.get(ENV, "").strip().lower() in ("0", "false", "off", "no")
+    from lgpjax.paths import switched_off
+
+    return switched_off(ENV)
 
 
 def enable_compile_cache(*, disabled: bool = False) -> Path | None:

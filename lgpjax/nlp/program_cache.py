@@ -40,6 +40,7 @@ FORMAT = 1
 
 _BUILD = threading.Lock()  # one thread traces or loads a new program; the others find it in memory
 _registered: set[type] = set()
+_state = {"warned": False}  # one warning per process for a location that cannot be written
 
 
 @cache
@@ -144,12 +145,9 @@ class CachedJit:
         if directory is None:
             return self._plain(statics)
         path = directory / f"{self.fun.__name__}-{program_key(self.name, statics, treedef, specs)}.jaxexport"
-        exported = None
         try:
             exported = export.deserialize(bytearray(path.read_bytes()))
-        except FileNotFoundError:
-            pass
-        except Exception:  # noqa: BLE001 - an unreadable or corrupt file is traced again and rewritten
+        except Exception:  # noqa: BLE001 - a missing, unreadable or corrupt file: traced again and (re)written
             exported = None
         if exported is None:
             def bound(*dynamic):
@@ -183,12 +181,9 @@ def _write(path: Path, data: bytes | bytearray) -> None:
     try:
         atomic_write_bytes(path, bytes(data))
     except OutputPathError as error:
-        if not _write.warned:  # type: ignore[attr-defined]
-            _write.warned = True  # type: ignore[attr-defined]
+        if not _state["warned"]:
+            _state["warned"] = True
             print(f"lgpjax: warning: traced programs not kept: {error}", file=sys.stderr)
-
-
-_write.warned = False  # type: ignore[attr-defined]
 
 
 def cached_jit(*, static_argnums: Sequence[int] = ()) -> Callable[[Callable], CachedJit]:

@@ -400,7 +400,19 @@ def _solution(problem: NLPProblem, out: BatchSolution, j: int, seconds: float, w
     )
 
 
-def _better(a: NLPSolution, b: NLPSolution) -> bool:
+class _Verdict(NamedTuple):
+    """What :func:`_better` compares of one lane's result."""
+
+    feasible: bool
+    cost: float
+    max_violation: float
+
+
+def _verdict(out: BatchSolution, j: int) -> _Verdict:
+    return _Verdict(bool(out.feasible[j]), float(out.cost[j]), float(out.max_violation[j]))
+
+
+def _better(a: _Verdict, b: _Verdict) -> bool:
     """``a`` beats ``b``: feasible first, then lower cost; among infeasible, lower violation."""
     if a.feasible != b.feasible:
         return a.feasible
@@ -572,22 +584,24 @@ def _plan_calls(expanded: Sequence[NLPProblem], options: SolverOptions, variants
     jobs = [(k, ci, g[lo:lo + widths[ci]]) for k in range(variants) for ci, gs in enumerate(groups)
             for g in gs for lo in range(0, g.size, widths[ci])]
     jobs.sort(key=lambda job: -buckets[job[1]].steps * job[2].size)  # so that the threads finish together
-    hosts = [build_batch([expanded[j] for j in c], b) for c, b in zip(classes, buckets)]
+    # the lanes are the problems solve_problems validated, with the start paths derived from them
+    hosts = [build_batch([expanded[j] for j in c], b, validated=True) for c, b in zip(classes, buckets)]
     return _CallPlan(classes, hosts, widths, jobs)
 
 
 def _best_of(problems: Sequence[NLPProblem], owner: Sequence[int], found: dict, variants: int,
              seconds: float) -> list[NLPSolution]:
     """Per problem the best (:func:`_better`) of its lanes' solutions over every penalty variant, its
-    ``iterations`` summed over them; ``found[k, j]`` is ``(output, row)`` of lane ``j`` at variant ``k``."""
-    results: list[NLPSolution | None] = [None] * len(problems)
+    ``iterations`` summed over them; ``found[k, j]`` is ``(output, row)`` of lane ``j`` at variant ``k``.
+    Only the winner of each problem is converted into an :class:`NLPSolution`."""
+    best: list[tuple[_Verdict, BatchSolution, int] | None] = [None] * len(problems)
     iterations = [0] * len(problems)
     for k in range(variants):  # variant by variant, lane by lane: the order that breaks ties
         for j, i in enumerate(owner):
             out, q = found[k, j]
-            candidate = _solution(problems[i], out, q, seconds, ())
-            iterations[i] += candidate.iterations
-            if results[i] is None or _better(candidate, results[i]):
-                results[i] = candidate
-    return [replace(solution, iterations=iterations[i], warnings=problem_warnings(problem))
-            for i, (problem, solution) in enumerate(zip(problems, results))]
+            iterations[i] += int(out.iterations[q])
+            verdict = _verdict(out, q)
+            if best[i] is None or _better(verdict, best[i][0]):
+                best[i] = (verdict, out, q)
+    return [replace(_solution(problem, out, q, seconds, problem_warnings(problem)), iterations=iterations[i])
+            for i, (problem, (_, out, q)) in enumerate(zip(problems, best))]
