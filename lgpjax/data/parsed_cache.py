@@ -255,17 +255,6 @@ def _encode(recording: Recording, directory: Path, key: str) -> memoryview | Non
     return buffer.getbuffer()
 
 
-def _read_meta(path: Path) -> dict | None:
-    """The JSON part of the entry at ``path``, or None when it is absent or unreadable."""
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            raw = npz["meta"]
-        meta = json.loads(raw.tobytes().decode("utf-8"))
-    except Exception:  # noqa: BLE001 - any damage is a miss
-        return None
-    return meta if isinstance(meta, dict) and meta.get("format") == FORMAT_VERSION else None
-
-
 def _run_starts(array: np.ndarray) -> np.ndarray | None:
     """First row of each run of bitwise-equal rows of a 2-D array, when that halves it or better.
 
@@ -297,22 +286,24 @@ def _array(npz, label: str, dtype, ndim: int, runs: Mapping[str, int]) -> np.nda
     return array
 
 
-def _decode(path: Path, meta: dict, directory: Path) -> Recording:
-    """The :class:`Recording` of the entry at ``path``; raises on any inconsistency."""
+def _decode(path: Path, key: str, directory: Path) -> Recording | None:
+    """The :class:`Recording` of the entry at ``path`` (one read of the file), None when it is of another
+    format or key; raises on any inconsistency."""
     f8, i8 = np.dtype(np.float64), np.dtype(np.int64)
-    names, runs = meta["objects"], meta["runs"]
-    members = ["human", "segments_start", "segments_end", *(f"object_{i}" for i in range(len(names)))]
-    members += ["gaze"] if meta["has_gaze"] else []
-    members += ["gaze_calibration"] if meta["has_calibration"] else []
-    if not isinstance(runs, dict) or not set(runs) <= set(members):
-        raise ValueError("runs")
-    expected = {"meta"} | {m for label in members
-                           for m in ((f"{label}.rows", f"{label}.starts") if label in runs else (label,))}
     with np.load(path, allow_pickle=False) as npz:
+        meta = json.loads(npz["meta"].tobytes().decode("utf-8"))
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT_VERSION or meta.get("key") != key:
+            return None
+        names, runs = meta["objects"], meta["runs"]
+        members = ["human", "segments_start", "segments_end", *(f"object_{i}" for i in range(len(names)))]
+        members += ["gaze"] if meta["has_gaze"] else []
+        members += ["gaze_calibration"] if meta["has_calibration"] else []
+        if not isinstance(runs, dict) or not set(runs) <= set(members):
+            raise ValueError("runs")
+        expected = {"meta"} | {m for label in members
+                               for m in ((f"{label}.rows", f"{label}.starts") if label in runs else (label,))}
         if set(npz.files) != expected:
             raise ValueError(f"members {sorted(npz.files)}")
-        if json.loads(npz["meta"].tobytes().decode("utf-8")) != meta:
-            raise ValueError("meta changed")
         human = _array(npz, "human", f8, 2, runs)
         if human.shape[1] != len(meta["human_columns"]):
             raise ValueError(f"human {human.shape}")
@@ -404,13 +395,10 @@ def load_or_read(directory: str | Path, name: str, sources: Mapping[str, tuple[P
         key = _key(name, files)
     except OSError:  # the loader's source cannot be read: no code version, no cache
         return read()
-    meta = _read_meta(path)
-    recording = None
-    if meta is not None and meta.get("key") == key:
-        try:
-            recording = _decode(path, meta, directory)
-        except Exception:  # noqa: BLE001 - a damaged entry is a miss and is rewritten below
-            recording = None
+    try:
+        recording = _decode(path, key, directory)
+    except Exception:  # noqa: BLE001 - a missing or damaged entry is a miss and is (re)written below
+        recording = None
     if recording is None:
         recording = read()
         if str(path.parent) in _state["unwritable"]:  # type: ignore[operator]
