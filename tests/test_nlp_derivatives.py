@@ -175,3 +175,52 @@ def test_bands_do_not_depend_on_the_padding():
     for u, v in zip(a[:4], b[:4]):
         np.testing.assert_allclose(u[:T], v[:T], rtol=1e-13, atol=1e-13 * np.abs(u).max())
     assert a[4] == pytest.approx(b[4], rel=1e-14)
+
+
+def test_online_soft_distance_is_the_log_sum_exp_over_the_discs_present():
+    """The one-pass soft-min (one exponential per disc and point) against numpy's log-sum-exp and its
+    central finite differences: discs absent at some steps (before, between and after present ones,
+    so the running maximum starts late, grows and stays), a step with no disc (``FAR``), and discs
+    near and far (the maximum changes hands along the path)."""
+    rng = np.random.default_rng(5)
+    n_static, n_moving, steps = 5, 2, 9
+    cx, cy = rng.uniform(-1, 1, n_static), rng.uniform(-1, 1, n_static)
+    mcx, mcy = rng.uniform(-1, 1, (n_moving, steps)), rng.uniform(-1, 1, (n_moving, steps))
+    reach = rng.uniform(0.2, 0.5, n_static + n_moving)
+    t_from = np.array([0, 3, 0, 5, 1, 2, 0])
+    t_to = np.array([7, 7, 2, 7, 6, 4, 7])  # step 8: no disc at all
+    mask = np.array([True, True, True, True, False, True, True])
+    present = mask[:, None] & (t_from[:, None] <= np.arange(steps)) & (np.arange(steps) <= t_to[:, None])
+    gamma = 60.0
+    planes = derivatives.DiscPlanes(jnp.asarray(cx), jnp.asarray(cy), jnp.asarray(mcx), jnp.asarray(mcy),
+                                    jnp.asarray(reach), jnp.asarray(t_from), jnp.asarray(t_to), jnp.asarray(mask),
+                                    jnp.arange(steps), jnp.asarray(present.any(axis=0)))
+    px, py = rng.uniform(-1.5, 1.5, steps), rng.uniform(-1.5, 1.5, steps)
+
+    def numpy_soft(px, py):
+        out = np.full(steps, float("nan"))
+        for t in range(steps):
+            z = [-gamma * (np.hypot(px[t] - c[0], py[t] - c[1]) - reach[i])
+                 for i, c in enumerate([(cx[k], cy[k]) for k in range(n_static)]
+                                       + [(mcx[k, t], mcy[k, t]) for k in range(n_moving)])
+                 if mask[i] and t_from[i] <= t <= t_to[i]]
+            out[t] = -np.logaddexp.reduce(z) / gamma if z else 1.0e3
+        return out
+
+    sd = derivatives.soft_distance_online(jnp.asarray(px), jnp.asarray(py), planes, jnp.asarray(gamma))
+    value = derivatives.soft_distance_value_online(jnp.asarray(px), jnp.asarray(py), planes, jnp.asarray(gamma))
+    np.testing.assert_allclose(np.asarray(sd.d), numpy_soft(px, py), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(np.asarray(value.d), np.asarray(sd.d), rtol=1e-15, atol=0)
+    h = 1e-6
+    fd = {}
+    for name, (ex, ey) in (("x", (h, 0.0)), ("y", (0.0, h))):
+        fd[name] = (numpy_soft(px + ex, py + ey) - numpy_soft(px - ex, py - ey)) / (2 * h)
+    live = np.arange(steps) < 8
+    np.testing.assert_allclose(np.asarray(sd.gx)[live], fd["x"][live], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(sd.gy)[live], fd["y"][live], atol=1e-6)
+    gx_fd = lambda dx, dy: (numpy_soft(px + dx + h, py + dy) - numpy_soft(px + dx - h, py + dy)) / (2 * h)  # noqa: E731
+    hxx = (gx_fd(1e-4, 0.0) - gx_fd(-1e-4, 0.0)) / 2e-4
+    hxy = (gx_fd(0.0, 1e-4) - gx_fd(0.0, -1e-4)) / 2e-4
+    np.testing.assert_allclose(np.asarray(sd.hxx)[live], hxx[live], rtol=1e-3, atol=1e-2)
+    np.testing.assert_allclose(np.asarray(sd.hxy)[live], hxy[live], rtol=1e-3, atol=1e-2)
+    assert np.all(np.asarray(sd.gx)[~live] == 0) and np.asarray(sd.d)[8] == 1.0e3

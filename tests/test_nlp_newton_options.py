@@ -103,11 +103,63 @@ def test_both_line_searches_take_the_first_passing_step_length_of_a_brute_force_
                                    np.asarray(getattr(results["backtracking"], field))[found], rtol=1e-12, atol=1e-12)
 
 
+def test_interpolating_line_search_follows_the_safeguarded_quadratic_of_a_step_by_step_reference():
+    """``"interpolating"``: after a rejected length ``a`` with merit ``m(a)``, the next length is the
+    minimiser of the parabola through ``m(0)``, ``m'(0)`` and ``m(a)`` (found here by ``np.polyfit``
+    through three points of that parabola, not by the closed form) kept in ``[a/10, a/2]``; the first
+    length passing the Armijo test is taken. The reference walks each lane one merit evaluation at a time."""
+    problems = instances.mixed_batch_problems(6, 7, ("static", "window"))
+    scales = np.array([0.5, 1.0, 4.0, 16.0, 64.0, -1.0])  # the last: an ascent direction, never accepted
+    options = SolverOptions(line_search="interpolating")
+    static = options.static
+    K = options.line_search_steps
+    with jax.enable_x64(True):
+        batch = to_device(build_batch(problems), "float64")
+        prm = _params(options.params(), jnp.float64)
+        st = jax.vmap(lambda p: newton.init_state(p, prm, static))(batch)
+        D, L1, L2, grad = jax.vmap(lambda s, p: newton.damped_system(s, p, static))(st, batch)
+        dx = -jnp.asarray(scales)[:, None, None] * newton.solve_bands(D, L1, L2, grad, static)
+        slope = jnp.sum(grad * dx, axis=(1, 2))
+        got = jax.device_get(newton.line_search(st, batch, dx, slope, static, prm))
+        want_alpha, want_found, lengths_tried = [], [], []
+        for k in range(len(problems)):
+            p = jax.tree.map(lambda a: a[k], batch)
+            s = jax.tree.map(lambda a: a[k], st)
+            m0, g0 = float(s.merit), float(slope[k])
+
+            def merit_at(a):
+                x = s.x + a * dx[k]
+                return float(derivatives.merit_value(x, derivatives.geometry(x, p), newton.multipliers(s), p,
+                                                     derivatives.disc_planes(p)))
+
+            a, found, tried = 1.0, False, 0
+            for _ in range(K):
+                m, tried = merit_at(a), tried + 1
+                if np.isfinite(m) and m <= m0 + newton.ARMIJO * a * g0 and g0 < 0:
+                    found = True
+                    break
+                curve = m - m0 - g0 * a
+                if np.isfinite(m) and curve > 0:
+                    ts = np.array([0.0, a / 2, a])
+                    coef = np.polyfit(ts, m0 + g0 * ts + curve * (ts / a) ** 2, 2)
+                    a = float(np.clip(-coef[1] / (2 * coef[0]), 0.1 * a, 0.5 * a))
+                else:
+                    a = 0.5 * a
+            want_alpha.append(a)
+            want_found.append(found)
+            lengths_tried.append(tried)
+    assert want_found == [True] * 5 + [False]
+    assert len(set(lengths_tried[:5])) >= 3  # the lanes need different numbers of lengths
+    assert any(a not in [0.5 ** j for j in range(K)] for a in want_alpha[:5])  # not the halving lengths
+    assert list(got.found) == want_found
+    np.testing.assert_allclose(got.alpha[:5], want_alpha[:5], rtol=1e-9)
+
+
 def test_automatic_choices_on_a_gpu(monkeypatch):
     """``"auto"`` settings resolved for a GPU backend: the parallel line search, every disc unrolled, the
     Pallas kernel on wide batches and the cyclic reduction on narrow ones; the CPU keeps its own."""
     static = SolverOptions().static
-    assert newton.resolve_line_search(static) == "backtracking"
+    assert newton.resolve_line_search(static) == "interpolating"
     assert derivatives.disc_unroll() == derivatives.DISC_UNROLL
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
     assert newton.resolve_line_search(static) == "parallel"

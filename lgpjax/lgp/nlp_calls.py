@@ -140,12 +140,12 @@ def call_width(settings: NLPSettings) -> int | None:
     """The fixed width of the planner's solver and ranking calls: ``settings.batch_size``, else without a mesh
     :data:`CPU_CALL_WIDTH` on a CPU and :data:`GPU_CALL_WIDTH` elsewhere; None (a mesh): the solver's own
     choice per call."""
-    import jax
+    from lgpjax.backend import on_cpu
 
     if settings.batch_size is not None:
         return settings.batch_size
     if settings.devices is None:
-        return CPU_CALL_WIDTH if jax.default_backend() == "cpu" else GPU_CALL_WIDTH
+        return CPU_CALL_WIDTH if on_cpu() else GPU_CALL_WIDTH
     return None
 
 
@@ -167,11 +167,10 @@ def solver_options(settings: NLPSettings, starts: int = 1):
     """The :class:`lgpjax.nlp.SolverOptions` of ``settings`` with ``starts`` initialisations; off the CPU every
     call is one program run to its end (``chunk_iterations=None``: no compaction, one compiled variant per
     bucket and width, see :data:`GPU_CALL_WIDTH`)."""
-    import jax
-
+    from lgpjax.backend import on_cpu
     from lgpjax.nlp import SolverOptions
 
-    chunks = SolverOptions.chunk_iterations if jax.default_backend() == "cpu" else None
+    chunks = SolverOptions.chunk_iterations if on_cpu() else None
     return SolverOptions(tol=settings.tol, dtype=settings.dtype, starts=starts, homotopy=settings.homotopy,
                          penalty_starts=SolverOptions.penalty_starts if settings.penalty_starts else (),
                          chunk_iterations=chunks)

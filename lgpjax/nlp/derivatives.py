@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lgpjax.backend import on_cpu
 from lgpjax.nlp import terms
 
 if TYPE_CHECKING:
@@ -181,9 +182,9 @@ compile time matters less: an H100 solved 4096 NLPs of T = 450 (bucket (512, 8, 
 
 
 def disc_unroll() -> int:
-    """The largest disc group unrolled in the online passes on this backend (:data:`DISC_UNROLL`,
-    :data:`DISC_UNROLL_GPU`)."""
-    return DISC_UNROLL_GPU if jax.default_backend() == "gpu" else DISC_UNROLL
+    """The largest disc group unrolled in the online passes on this backend: :data:`DISC_UNROLL` on CPUs,
+    :data:`DISC_UNROLL_GPU` elsewhere."""
+    return DISC_UNROLL if on_cpu() else DISC_UNROLL_GPU
 
 
 def _exponent(px: Array, py: Array, cx: Array, cy: Array, reach: Array, present: Array, gamma: Array):
@@ -193,8 +194,13 @@ def _exponent(px: Array, py: Array, cx: Array, cy: Array, reach: Array, present:
     dx, dy = px - cx, py - cy
     sq = dx * dx + dy * dy
     pos = sq > 0
-    rs = jax.lax.rsqrt(jnp.where(pos, sq, 1.0))
-    norm, inv = jnp.where(pos, sq * rs, 0.0), jnp.where(pos, rs, 0.0)
+    safe = jnp.where(pos, sq, 1.0)
+    if on_cpu():  # XLA's CPU rsqrt costs 2.5x a square root and a division (float64, 2-core AMD EPYC)
+        root = jnp.sqrt(safe)
+        norm, inv = jnp.where(pos, root, 0.0), jnp.where(pos, 1.0 / root, 0.0)
+    else:
+        rs = jax.lax.rsqrt(safe)
+        norm, inv = jnp.where(pos, sq * rs, 0.0), jnp.where(pos, rs, 0.0)
     return dx, dy, inv, jnp.where(present, -gamma * (norm - reach), -jnp.inf)
 
 
@@ -236,6 +242,17 @@ def fold_discs(px: Array, py: Array, planes: DiscPlanes, gamma: Array, carry, st
     return carry
 
 
+def _online_max_step(m: Array, z: Array) -> tuple[Array, Array, Array]:
+    """One step of the online log-sum-exp: the new running maximum ``m' = max(m, z)``, the factor
+    ``exp(m - m')`` that rescales the running sums and the new term ``exp(z - m')``, from one
+    exponential: one of the two is ``exp(-|z - m|)`` and the other 1. ``m = -inf`` (nothing present
+    yet) gives the factor 0 and ``z = -inf`` (an absent disc) the term 0; both give ``(-inf, 1, 0)``."""
+    m_new = jnp.maximum(m, z)
+    grows = z > m
+    t = jnp.exp(jnp.where(jnp.isfinite(m_new), -jnp.abs(z - m), -jnp.inf))
+    return m_new, jnp.where(grows, t, 1.0), jnp.where(grows, 1.0, t)
+
+
 def soft_distance_online(px: Array, py: Array, planes: DiscPlanes, gamma: Array) -> SoftDistance:
     """:func:`soft_distance_soa` with derivatives in one pass over the discs (an online log-sum-exp).
 
@@ -249,10 +266,7 @@ def soft_distance_online(px: Array, py: Array, planes: DiscPlanes, gamma: Array)
 
     def step(c, dx, dy, inv, z):
         m, s, sx, sy, sxx, sxy, syy, swi, cxx, cxy, cyy = c
-        m_new = jnp.maximum(m, z)
-        shift = jnp.where(jnp.isfinite(m_new), m_new, 0.0)
-        scale = jnp.exp(m - shift)  # 0 while nothing was present
-        e = jnp.exp(z - shift)  # 0 for a disc not present
+        m_new, scale, e = _online_max_step(m, z)
         ux, uy = dx * inv, dy * inv
         ex, ey, ei = e * ux, e * uy, e * inv
         return (m_new, s * scale + e, sx * scale + ex, sy * scale + ey,
@@ -278,9 +292,8 @@ def soft_distance_value_online(px: Array, py: Array, planes: DiscPlanes, gamma: 
 
     def step(c, dx, dy, inv, z):
         m, s = c
-        m_new = jnp.maximum(m, z)
-        shift = jnp.where(jnp.isfinite(m_new), m_new, 0.0)
-        return m_new, s * jnp.exp(m - shift) + jnp.exp(z - shift)
+        m_new, scale, e = _online_max_step(m, z)
+        return m_new, s * scale + e
 
     m, s = fold_discs(px, py, planes, gamma, (zero - jnp.inf, zero), step)
     any_ = planes.any_present

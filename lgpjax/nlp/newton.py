@@ -12,9 +12,10 @@ The state carries the geometry of its iterate (soft-min distances and their deri
 the expensive part), so a step costs one disc pass with derivatives: the candidates
 ``x + a dx`` are evaluated with distance values only (a batch-wide line search may try
 several for all its problems while one of them still fails), the accepted one then with
-derivatives, and that geometry serves the next step. Line search: backtracking from ``a = 1`` by halves (at most ``line_search_steps``
-candidates) until the Armijo test ``m(x + a dx) <= m(x) + 1e-4 a grad.dx`` passes; a batch
-runs another halving only while some running problem still fails. From outer iteration
+derivatives, and that geometry serves the next step. Line search: backtracking from ``a = 1`` (at most
+``line_search_steps`` candidates) until the Armijo test ``m(x + a dx) <= m(x) + 1e-4 a grad.dx`` passes,
+by halves or (on CPUs, :func:`interpolated_length`) to the minimiser of the quadratic model of the
+merit along the step; a batch tries another length only while some running problem still fails. From outer iteration
 ``correction_from_outer`` on, a candidate's waypoint steps get a second-order correction back
 onto the circles' linearisation (:func:`second_order_correction`). The damping falls
 after a full step and rises after a short or rejected one.
@@ -41,6 +42,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lgpjax.backend import on_cpu, on_gpu
 from lgpjax.nlp import banded, banded_kernel, derivatives, terms
 from lgpjax.nlp.batch import ProblemBatch
 from lgpjax.nlp.options import SolverParams, SolverStatic
@@ -81,10 +83,10 @@ class SolverState(NamedTuple):
 
 def lane_chunk(static: SolverStatic) -> int:
     """The lanes per chunk of :func:`per_problem`: ``static.chunk_lanes``, or for None 2 on CPUs and 0
-    (the whole batch at once) on GPUs."""
+    (the whole batch at once) on any other backend (:mod:`lgpjax.backend`)."""
     if static.chunk_lanes is not None:
         return static.chunk_lanes
-    return 0 if jax.default_backend() == "gpu" else 2
+    return 2 if on_cpu() else 0
 
 
 def skipping_chunks(fn, args, active: Array, chunk: int):
@@ -230,11 +232,18 @@ def _candidate_one(s: SolverState, p: ProblemBatch, d: Array, a: Array, static: 
 
 
 def resolve_line_search(static: SolverStatic) -> str:
-    """The line search used: ``static.line_search``, or for ``"auto"`` ``"parallel"`` on GPUs and
-    ``"backtracking"`` elsewhere."""
+    """The line search used: ``static.line_search``, or for ``"auto"`` ``"interpolating"`` on CPUs and
+    ``"parallel"`` on any other backend.
+
+    On the CPU the interpolated lengths evaluate fewer candidates than halving: on the 64 mixed
+    benchmark NLPs 8951 lane evaluations in 1958 rounds against 11787 in 3358 (5473 chunks of lanes
+    computed against 7934), for the same Newton steps (6665 against 6655); on 64 ``lgpjax nlp
+    example`` NLPs of each of the seeds 202, 606, 707 and 1515 the same cost gaps to IPOPT (median
+    -0.03 %, the worst of each seed within 0.01 points of halving's). A GPU keeps the parallel search:
+    its two rounds hold fixed lengths."""
     if static.line_search != "auto":
         return static.line_search
-    return "parallel" if jax.default_backend() == "gpu" else "backtracking"
+    return "interpolating" if on_cpu() else "parallel"
 
 
 def _armijo(st: SolverState, slope: Array, merit: Array, alpha: Array) -> Array:
@@ -246,21 +255,24 @@ def _armijo(st: SolverState, slope: Array, merit: Array, alpha: Array) -> Array:
 
 def line_search(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic,
                 prm: SolverParams) -> _Accepted:
-    """Backtracking by halves from the full step (module docstring), for every running problem of the batch:
-    the first of ``1, 1/2, ..., 2^{1 - line_search_steps}`` that passes the Armijo test.
+    """Backtracking from the full step (module docstring), for every running problem of the batch: the
+    first of ``line_search_steps`` lengths (``1, 1/2, ..., 2^{1 - line_search_steps}``, or interpolated)
+    that passes the Armijo test.
 
     ``"backtracking"``: one ``while_loop`` evaluates the candidates (the full step first, then
     halves for the problems that still fail) with distance values only, so the candidate
-    evaluation is compiled once and a rejected candidate costs no derivatives. ``"parallel"``
+    evaluation is compiled once and a rejected candidate costs no derivatives; ``"interpolating"``
+    is the same loop with :func:`interpolated_length` in place of the halving. ``"parallel"``
     (:func:`_parallel_candidates`): the same choice in at most two rounds. Either way the
     geometry with derivatives is computed once, at the accepted candidate, and its merit is taken
     from it.
     """
     running = ~st.done & ~st.inner_done
-    if resolve_line_search(static) == "parallel":
+    method = resolve_line_search(static)
+    if method == "parallel":
         ls = _parallel_candidates(st, batch, dx, slope, static, prm, running)
     else:
-        ls = _backtracking(st, batch, dx, slope, static, prm, running)
+        ls = _backtracking(st, batch, dx, slope, static, prm, running, interpolate=method == "interpolating")
 
     def accepted(s, p, x):
         geom = geometry_of(x, p, static)
@@ -307,14 +319,16 @@ def _parallel_candidates(st: SolverState, batch: ProblemBatch, dx: Array, slope:
 
 
 def _backtracking(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array, static: SolverStatic,
-                  prm: SolverParams, running: Array) -> _Search:
-    """The backtracking ``while_loop`` of :func:`line_search`."""
+                  prm: SolverParams, running: Array, interpolate: bool = False) -> _Search:
+    """The backtracking ``while_loop`` of :func:`line_search`; with ``interpolate`` a rejected length
+    ``a`` is followed by :func:`interpolated_length` instead of ``a / 2``."""
 
     def cond(c):
         return (c.k == 0) | ((c.k < static.line_search_steps) & jnp.any(running & ~c.found))
 
     def body(c):
-        alpha = jnp.where(c.found | (c.k == 0), c.alpha, 0.5 * c.alpha)
+        shorter = interpolated_length(st.merit, slope, c.alpha, c.merit) if interpolate else 0.5 * c.alpha
+        alpha = jnp.where(c.found | (c.k == 0), c.alpha, shorter)
         x, merit = _candidate(st, batch, dx, alpha, static, prm, running & ~c.found)
         new = _Search(c.k + 1, alpha, _armijo(st, slope, merit, alpha), x, merit)
         keep = lambda old, nw: jnp.where(c.found.reshape(c.found.shape + (1,) * (old.ndim - 1)), old, nw)  # noqa: E731
@@ -323,6 +337,18 @@ def _backtracking(st: SolverState, batch: ProblemBatch, dx: Array, slope: Array,
     none = jnp.zeros_like(running)
     init = _Search(jnp.zeros((), jnp.int32), jnp.ones_like(st.merit), none, st.x, st.merit)
     return jax.lax.while_loop(cond, body, init)
+
+
+def interpolated_length(merit0: Array, slope: Array, alpha: Array, merit: Array) -> Array:
+    """The next step length after ``alpha`` was rejected: the minimiser of the quadratic through
+    ``m(0) = merit0``, ``m'(0) = slope`` and ``m(alpha) = merit``,
+    ``a* = -slope alpha^2 / (2 (m(alpha) - m(0) - slope alpha))``, kept in ``[alpha / 10, alpha / 2]``
+    (the safeguard of Nocedal and Wright, Numerical Optimization, 3.5); ``alpha / 2`` where the
+    quadratic has no minimum (a non-finite merit or no curvature)."""
+    curve = merit - merit0 - slope * alpha
+    ok = jnp.isfinite(merit) & (curve > 0)
+    quad = -slope * alpha * alpha / (2.0 * jnp.where(ok, curve, 1.0))
+    return jnp.where(ok, jnp.clip(quad, 0.1 * alpha, 0.5 * alpha), 0.5 * alpha)
 
 
 AUTO_STEPS_WIDTH = 32
@@ -345,12 +371,13 @@ small batch waits on the kernel's 2 x 512 dependent steps)."""
 
 def resolve_linear_solver(static: SolverStatic, width: int) -> str:
     """The linear solver used for a batch of ``width``: ``static.linear_solver``, or for ``"auto"``
-    on GPUs the Pallas kernel for wide batches and ``"cyclic"`` for narrower ones (:data:`GPU_KERNEL_WIDTH`)
-    and, on CPUs, ``"steps"`` for wide batches and ``"scan"`` for narrow ones."""
+    on CPUs ``"steps"`` for wide batches and ``"scan"`` for narrow ones; on GPUs the Pallas kernel for
+    wide batches (:data:`GPU_KERNEL_WIDTH`) and ``"cyclic"`` for narrower ones; on any other backend
+    ``"cyclic"`` (the kernel is written for GPUs)."""
     if static.linear_solver != "auto":
         return static.linear_solver
-    if jax.default_backend() == "gpu":
-        return "kernel" if width >= GPU_KERNEL_WIDTH else "cyclic"
+    if not on_cpu():
+        return "kernel" if on_gpu() and width >= GPU_KERNEL_WIDTH else "cyclic"
     return "steps" if width >= AUTO_STEPS_WIDTH else "scan"
 
 
@@ -377,7 +404,7 @@ def solve_bands(D: Array, L1: Array, L2: Array, rhs: Array, static: SolverStatic
         return skipping_chunks(steps, (D, L1, L2, rhs), active, lanes)
     method = resolve_linear_solver(static, width)
     if method in ("kernel", "steps"):
-        interpret = jax.default_backend() != "gpu"
+        interpret = not on_gpu()
         unroll = static.scan_unroll if static.linear_solver != "auto" else STEPS_UNROLL
         return banded_kernel.solve_banded_batch_steps(D, L1, L2, rhs, method, interpret=interpret, unroll=unroll)
     return banded.solve_banded_batch(D, L1, L2, rhs, static.block_size, method, static.scan_unroll)

@@ -19,7 +19,7 @@ from lgpjax.errors import ConfigError
 from lgpjax.nlp.problem import DEFAULT_TOL
 
 HESSIAN_MODES = ("hybrid", "exact", "newton", "gauss_newton")
-LINE_SEARCHES = ("auto", "backtracking", "parallel")
+LINE_SEARCHES = ("auto", "backtracking", "interpolating", "parallel")
 LINEAR_SOLVERS = ("auto", "scan", "cyclic", "lapack", "kernel", "steps")
 
 
@@ -65,12 +65,15 @@ class SolverOptions:
         Newton steps on 192 benchmark and example NLPs, but stopped an obstacle-free problem
         1 mm from its exact optimum, where 8 stops within 0.05 mm.)
       line_search_steps: number of candidate step lengths ``1, 1/2, ..., 2^{1-n}``.
-      line_search: how the first passing length is found (the same choice either way):
-        ``"backtracking"`` (one length after the other, while a problem of the batch, or on CPUs
-        of its chunk of lanes, still fails), ``"parallel"`` (the full step, then every other length
+      line_search: how a passing step length is found: ``"backtracking"`` (the first of the halving
+        lengths, one after the other, while a problem of the batch, or on CPUs of its chunk of lanes,
+        still fails), ``"parallel"`` (the same choice: the full step, then every other halving length
         at once in one more round, only when a problem rejects the full step: two rounds of kernel
-        launches on a GPU instead of up to ``line_search_steps``) or ``"auto"`` (default: parallel on
-        GPUs, backtracking elsewhere).
+        launches on a GPU instead of up to ``line_search_steps``), ``"interpolating"`` (like
+        ``"backtracking"``, but after a rejected length the minimiser of the quadratic through the
+        merit, its slope and the rejected value, kept within a tenth to a half of that length:
+        fewer candidates, :func:`lgpjax.nlp.newton.interpolated_length`) or ``"auto"`` (default:
+        interpolating on CPUs, parallel on GPUs and any other backend).
       dtype: ``"float64"`` (default, CPU) or ``"float32"`` (GPU).
       block_size: steps per block of the block-tridiagonal Cholesky (>= 2, divides
         ``step_multiple``): 2 on CPU, 4..16 on GPU (fewer sequential steps).
@@ -92,7 +95,7 @@ class SolverOptions:
         chunks of 4 against 60-110 ms for the whole batch at once; in the CPU sorted solve,
         where each chunk of 8 lanes takes its step on its own, chunks of 2 solved 64 mixed NLPs
         in 1.5 s of CPU time against 2.1 s with 4 and 1.7 s with 1); 0: the whole batch at
-        once (``vmap``); None: 2 on CPUs, 0 on GPUs.
+        once (``vmap``); None: 2 on CPUs, 0 on GPUs and any other backend.
       step_multiple: padded horizons are multiples of this (shape buckets; host side).
       chunk_iterations: :func:`lgpjax.nlp.solver.solve` regroups the problems still running
         during the solve, so that finished ones stop costing (None: no regrouping, one call

@@ -35,6 +35,8 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from lgpjax.backend import on_cpu
+
 FORMAT = 1
 """Bump when the key or the file layout changes: every earlier file is then a miss."""
 
@@ -60,7 +62,7 @@ def programs_dir() -> Path | None:
     checks are on, which act on the traced program)."""
     from lgpjax.nlp.compile_cache import enable_compile_cache
 
-    if (jax.default_backend() != "cpu" or enable_compile_cache() is None or jax.config.jax_disable_jit
+    if (not on_cpu() or enable_compile_cache() is None or jax.config.jax_disable_jit
             or jax.config.jax_debug_nans or jax.config.jax_debug_infs):
         return None
     from lgpjax.paths import cache_dir

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import jax
 import numpy as np
 
+from lgpjax.backend import on_cpu
 from lgpjax.errors import ConfigError
 from lgpjax.nlp import terms
 from lgpjax.nlp.batch import (
@@ -56,7 +57,7 @@ def ranking_costs(problems: Sequence[NLPProblem], dtype: str = "float64", *, buc
     n = len(problems)
     if batch_size is not None:
         width = int(batch_size)
-    elif mesh is None and jax.default_backend() == "cpu":
+    elif mesh is None and on_cpu():
         width = sorted_width(n)  # the solver's CPU widths: few compiled variants per run
     else:
         width = padded_width(n, mesh)

@@ -39,6 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from lgpjax.backend import on_cpu
 from lgpjax.errors import ConfigError
 from lgpjax.nlp import terms
 from lgpjax.nlp.batch import (
@@ -433,7 +434,7 @@ chunk of :data:`TICK_LANES`): a batch of fewer than twice as many stays whole.""
 def _threads(options: SolverOptions, mesh) -> int:
     """Host threads for :func:`solve_problems`: ``options.threads`` (None: the cores this process may
     use) on a CPU sorted solve without a mesh, else 1."""
-    if jax.default_backend() != "cpu" or not _sorts(options, mesh):  # _sorts: no mesh, lanes in chunks
+    if not on_cpu() or not _sorts(options, mesh):  # _sorts: no mesh, lanes in chunks
         return 1
     if options.threads is not None:
         return options.threads
