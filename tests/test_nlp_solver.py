@@ -132,13 +132,15 @@ def test_reported_multipliers_satisfy_the_kkt_conditions():
 
 
 def test_compaction_equals_no_compaction():
-    """Default chunked solve (chunks of 32 Newton steps, finished problems dropped between chunks) of two
-    problems, one needing more than a chunk, vs each solved in one uncompacted call."""
+    """Chunked solve (finished problems dropped between chunks of Newton steps) of two problems, the chunk
+    chosen between their step counts so that one stops in the first chunk and the other runs on
+    compacted, vs each solved in one uncompacted call."""
     problems = [ref.skeleton_instances()[0], ref.skeleton_instances()[7]]
-    compacted = solve_problems(problems, replace(ref.FAST, chunk_iterations=32), bucket=ref.SMALL, batch_size=2)
     plain = [ref.solve_alone(p) for p in problems]
     its = sorted(s.iterations for s in plain)
-    assert its[0] <= 32 < its[1], its  # one stops in the first chunk, the other runs on compacted
+    assert its[1] - its[0] >= 2, its
+    chunk = (its[0] + its[1]) // 2
+    compacted = solve_problems(problems, replace(ref.FAST, chunk_iterations=chunk), bucket=ref.SMALL, batch_size=2)
     for a, b in zip(compacted, plain):
         assert_same(a, b, atol=1e-6, what=a.id)
         assert a.iterations == b.iterations
