@@ -8,7 +8,8 @@ A module's imports are every ``import`` / ``from ... import`` statement in it, w
 
 Layers (a package may import itself, the base and the packages listed for it):
 
-  base      lgpjax (the version), lgpjax.errors, lgpjax.paths, lgpjax.fileio, lgpjax.config
+  base      lgpjax (the version), lgpjax.errors, lgpjax.paths, lgpjax.fileio, lgpjax.config,
+            lgpjax.backend (which machine the defaults are for; imports only jax)
   geometry  -> base
   symbolic  -> base, geometry
   nlp       -> base, geometry (the numpy-only circle helpers; geometry imports base only)
@@ -29,7 +30,7 @@ import pytest
 from lgpjax.paths import REPO_ROOT
 
 PACKAGES = ("lgpjax", "predict")
-BASE = ("lgpjax", "lgpjax.errors", "lgpjax.paths", "lgpjax.fileio", "lgpjax.config")
+BASE = ("lgpjax", "lgpjax.errors", "lgpjax.paths", "lgpjax.fileio", "lgpjax.config", "lgpjax.backend")
 ALLOWED: dict[str, tuple[str, ...]] = {
     "lgpjax.geometry": (),
     "lgpjax.symbolic": ("lgpjax.geometry",),
@@ -43,6 +44,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
 BASE_ALLOWED: dict[str, tuple[str, ...]] = {
     "lgpjax": (),
     "lgpjax.errors": (),
+    "lgpjax.backend": (),
     "lgpjax.paths": ("lgpjax.errors",),
     "lgpjax.fileio": ("lgpjax.errors", "lgpjax.paths"),
     "lgpjax.safe_yaml": ("lgpjax.errors", "lgpjax.fileio"),

@@ -18,6 +18,13 @@ from lgpjax.nlp.solver import _params
 from test_nlp_banded import dense_from_bands
 
 
+@jax.jit
+def _merit_at(x, s, p):
+    """The merit of one problem at ``x`` with the multipliers of state ``s``, straight from the geometry
+    (the reference of the line-search tests, one length at a time; jitted once per shape)."""
+    return derivatives.merit_value(x, derivatives.geometry(x, p), newton.multipliers(s), p, derivatives.disc_planes(p))
+
+
 def test_an_unusable_exact_step_is_replaced_by_the_projected_step_at_once():
     problems = instances.mixed_batch_problems(3, 5, ("static",))
     options = SolverOptions()
@@ -86,8 +93,7 @@ def test_both_line_searches_take_the_first_passing_step_length_of_a_brute_force_
             for j in range(K):
                 a = 0.5 ** j
                 x = s.x + a * dx[k]  # outer iteration 0: no second-order correction
-                m = derivatives.merit_value(x, derivatives.geometry(x, p), newton.multipliers(s), p,
-                                            derivatives.disc_planes(p))
+                m = _merit_at(x, s, p)
                 if np.isfinite(float(m)) and float(m) <= float(s.merit) + newton.ARMIJO * a * float(slope[k]) and slope[k] < 0:
                     passing = a
                     break
@@ -129,8 +135,7 @@ def test_interpolating_line_search_follows_the_safeguarded_quadratic_of_a_step_b
 
             def merit_at(a):
                 x = s.x + a * dx[k]
-                return float(derivatives.merit_value(x, derivatives.geometry(x, p), newton.multipliers(s), p,
-                                                     derivatives.disc_planes(p)))
+                return float(_merit_at(x, s, p))
 
             a, found, tried = 1.0, False, 0
             for _ in range(K):

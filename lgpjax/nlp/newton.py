@@ -12,12 +12,13 @@ The state carries the geometry of its iterate (soft-min distances and their deri
 the expensive part), so a step costs one disc pass with derivatives: the candidates
 ``x + a dx`` are evaluated with distance values only (a batch-wide line search may try
 several for all its problems while one of them still fails), the accepted one then with
-derivatives, and that geometry serves the next step. Line search: backtracking from ``a = 1`` (at most
-``line_search_steps`` candidates) until the Armijo test ``m(x + a dx) <= m(x) + 1e-4 a grad.dx`` passes,
-by halves or (on CPUs, :func:`interpolated_length`) to the minimiser of the quadratic model of the
-merit along the step; a batch tries another length only while some running problem still fails. From outer iteration
-``correction_from_outer`` on, a candidate's waypoint steps get a second-order correction back
-onto the circles' linearisation (:func:`second_order_correction`). The damping falls
+derivatives, and that geometry serves the next step. Line search: backtracking from ``a = 1``
+(at most ``line_search_steps`` candidates) until the Armijo test
+``m(x + a dx) <= m(x) + 1e-4 a grad.dx`` passes, by halves or (on CPUs, :func:`interpolated_length`)
+to the minimiser of the quadratic model of the merit along the step; a batch tries another length
+only while some running problem still fails. From outer iteration ``correction_from_outer`` on, a
+candidate's waypoint steps get a second-order correction back onto the circles' linearisation
+(:func:`second_order_correction`). The damping falls
 after a full step and rises after a short or rejected one.
 
 Hessian modes (:mod:`lgpjax.nlp.derivatives`): in ``"hybrid"`` the first outer iteration

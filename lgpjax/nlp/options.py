@@ -64,7 +64,7 @@ class SolverOptions:
       inner_iterations: budget of damped Newton steps per outer iteration. (12 took 4-8 % fewer
         Newton steps on 192 benchmark and example NLPs, but stopped an obstacle-free problem
         1 mm from its exact optimum, where 8 stops within 0.05 mm.)
-      line_search_steps: number of candidate step lengths ``1, 1/2, ..., 2^{1-n}``.
+      line_search_steps: number of candidate step lengths (``1, 1/2, ..., 2^{1-n}`` when halving).
       line_search: how a passing step length is found: ``"backtracking"`` (the first of the halving
         lengths, one after the other, while a problem of the batch, or on CPUs of its chunk of lanes,
         still fails), ``"parallel"`` (the same choice: the full step, then every other halving length
