@@ -25,6 +25,23 @@ def _merit_at(x, s, p):
     return derivatives.merit_value(x, derivatives.geometry(x, p), newton.multipliers(s), p, derivatives.disc_planes(p))
 
 
+LINE_SEARCH_SCALES = np.array([0.5, 1.0, 4.0, 16.0, 64.0, -1.0])
+"""Newton steps scaled to very different lengths (some pass at once, some need shorter lengths); the last
+is an ascent direction, never accepted."""
+
+
+def _scaled_steps(options: SolverOptions):
+    """``(batch, st, dx, slope, prm)`` of the line-search tests: 6 problems at their initial state, each Newton
+    step scaled by :data:`LINE_SEARCH_SCALES` (call under ``jax.enable_x64``)."""
+    static = options.static
+    batch = to_device(build_batch(instances.mixed_batch_problems(6, 7, ("static", "window"))), "float64")
+    prm = _params(options.params(), jnp.float64)
+    st = jax.vmap(lambda p: newton.init_state(p, prm, static))(batch)
+    D, L1, L2, grad = jax.vmap(lambda s, p: newton.damped_system(s, p, static))(st, batch)
+    dx = -jnp.asarray(LINE_SEARCH_SCALES)[:, None, None] * newton.solve_bands(D, L1, L2, grad, static)
+    return batch, st, dx, jnp.sum(grad * dx, axis=(1, 2)), prm
+
+
 def test_an_unusable_exact_step_is_replaced_by_the_projected_step_at_once():
     problems = instances.mixed_batch_problems(3, 5, ("static",))
     options = SolverOptions()
@@ -70,23 +87,15 @@ def test_both_line_searches_take_the_first_passing_step_length_of_a_brute_force_
     """Lanes with Newton steps scaled by ``s`` to very different lengths (some pass at once, some need halvings, one
     never passes): both searches take the first of ``1, 1/2, ..., 2^{1-K}`` whose merit passes the Armijo
     test, computed here one length at a time from the merit function."""
-    problems = instances.mixed_batch_problems(6, 7, ("static", "window"))
-    scales = np.array([0.5, 1.0, 4.0, 16.0, 64.0, -1.0])  # the last: an ascent direction, never accepted
     K = SolverOptions().line_search_steps
     with jax.enable_x64(True):
         results = {}
         for kind in ("backtracking", "parallel"):
             options = SolverOptions(line_search=kind)
-            static = options.static
-            batch = to_device(build_batch(problems), "float64")
-            prm = _params(options.params(), jnp.float64)
-            st = jax.vmap(lambda p: newton.init_state(p, prm, static))(batch)
-            D, L1, L2, grad = jax.vmap(lambda s, p: newton.damped_system(s, p, static))(st, batch)
-            dx = -jnp.asarray(scales)[:, None, None] * newton.solve_bands(D, L1, L2, grad, static)  # scaled Newton steps
-            slope = jnp.sum(grad * dx, axis=(1, 2))
-            results[kind] = jax.device_get(newton.line_search(st, batch, dx, slope, static, prm))
+            batch, st, dx, slope, prm = _scaled_steps(options)
+            results[kind] = jax.device_get(newton.line_search(st, batch, dx, slope, options.static, prm))
         want_alpha, want_found = [], []
-        for k in range(len(problems)):
+        for k in range(len(LINE_SEARCH_SCALES)):
             p = jax.tree.map(lambda a: a[k], batch)
             s = jax.tree.map(lambda a: a[k], st)
             passing = None
@@ -114,21 +123,13 @@ def test_interpolating_line_search_follows_the_safeguarded_quadratic_of_a_step_b
     minimiser of the parabola through ``m(0)``, ``m'(0)`` and ``m(a)`` (found here by ``np.polyfit``
     through three points of that parabola, not by the closed form) kept in ``[a/10, a/2]``; the first
     length passing the Armijo test is taken. The reference walks each lane one merit evaluation at a time."""
-    problems = instances.mixed_batch_problems(6, 7, ("static", "window"))
-    scales = np.array([0.5, 1.0, 4.0, 16.0, 64.0, -1.0])  # the last: an ascent direction, never accepted
     options = SolverOptions(line_search="interpolating")
-    static = options.static
     K = options.line_search_steps
     with jax.enable_x64(True):
-        batch = to_device(build_batch(problems), "float64")
-        prm = _params(options.params(), jnp.float64)
-        st = jax.vmap(lambda p: newton.init_state(p, prm, static))(batch)
-        D, L1, L2, grad = jax.vmap(lambda s, p: newton.damped_system(s, p, static))(st, batch)
-        dx = -jnp.asarray(scales)[:, None, None] * newton.solve_bands(D, L1, L2, grad, static)
-        slope = jnp.sum(grad * dx, axis=(1, 2))
-        got = jax.device_get(newton.line_search(st, batch, dx, slope, static, prm))
+        batch, st, dx, slope, prm = _scaled_steps(options)
+        got = jax.device_get(newton.line_search(st, batch, dx, slope, options.static, prm))
         want_alpha, want_found, lengths_tried = [], [], []
-        for k in range(len(problems)):
+        for k in range(len(LINE_SEARCH_SCALES)):
             p = jax.tree.map(lambda a: a[k], batch)
             s = jax.tree.map(lambda a: a[k], st)
             m0, g0 = float(s.merit), float(slope[k])
@@ -160,16 +161,27 @@ def test_interpolating_line_search_follows_the_safeguarded_quadratic_of_a_step_b
     np.testing.assert_allclose(got.alpha[:5], want_alpha[:5], rtol=1e-9)
 
 
-def test_automatic_choices_on_a_gpu(monkeypatch):
-    """``"auto"`` settings resolved for a GPU backend: the parallel line search, every disc unrolled, the
-    Pallas kernel on wide batches and the cyclic reduction on narrow ones; the CPU keeps its own."""
+@pytest.mark.parametrize("backend", ["cpu", "gpu", "tpu"])
+def test_automatic_choices_per_backend(monkeypatch, backend):
+    """``"auto"`` settings resolved per backend (:mod:`lgpjax.backend`): on a CPU the CPU's; on a GPU or a TPU
+    (never measured) the accelerator's, the planner's call width and one-program calls included (the
+    parallel line search, every disc unrolled, no lane chunks); the Pallas kernel on wide batches only on
+    GPUs, the cyclic reduction otherwise off the CPU; explicit settings are kept everywhere."""
+    from lgpjax.lgp.nlp_calls import CPU_CALL_WIDTH, GPU_CALL_WIDTH, NLPSettings, call_width, solver_options
+
+    monkeypatch.setattr(jax, "default_backend", lambda: backend)
     static = SolverOptions().static
-    assert newton.resolve_line_search(static) == "interpolating"
-    assert derivatives.disc_unroll() == derivatives.DISC_UNROLL
-    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
-    assert newton.resolve_line_search(static) == "parallel"
+    cpu = backend == "cpu"
+    assert newton.lane_chunk(static) == (2 if cpu else 0)
+    assert newton.resolve_line_search(static) == ("interpolating" if cpu else "parallel")
     assert newton.resolve_line_search(SolverOptions(line_search="backtracking").static) == "backtracking"
-    assert derivatives.disc_unroll() == derivatives.DISC_UNROLL_GPU > derivatives.DISC_UNROLL
-    assert newton.resolve_linear_solver(static, newton.GPU_KERNEL_WIDTH) == "kernel"
-    assert newton.resolve_linear_solver(static, newton.GPU_KERNEL_WIDTH // 2) == "cyclic"
+    assert derivatives.disc_unroll() == (derivatives.DISC_UNROLL if cpu else derivatives.DISC_UNROLL_GPU)
+    assert derivatives.DISC_UNROLL_GPU > derivatives.DISC_UNROLL
+    wide = newton.resolve_linear_solver(static, newton.GPU_KERNEL_WIDTH)
+    assert wide == {"cpu": "steps", "gpu": "kernel", "tpu": "cyclic"}[backend]
+    if not cpu:
+        assert newton.resolve_linear_solver(static, newton.GPU_KERNEL_WIDTH // 2) == "cyclic"
     assert newton.resolve_linear_solver(SolverOptions(linear_solver="scan").static, 8) == "scan"
+    settings = NLPSettings()
+    assert call_width(settings) == (CPU_CALL_WIDTH if cpu else GPU_CALL_WIDTH)
+    assert solver_options(settings).chunk_iterations == (SolverOptions.chunk_iterations if cpu else None)
